@@ -1,0 +1,95 @@
+//! Command-line interface: clap structs (their doc comments are `--help`) and dispatch.
+
+mod convert;
+mod inspect;
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// omg: text to skeletal animal animation, and the motion file tools around it.
+#[derive(Debug, Parser)]
+#[command(name = "omg", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Convert a BVH clip to BVH, glTF binary (.glb) and/or USD (.usda).
+    Convert(convert::ConvertArgs),
+    /// Print a motion file's joints, frames, fps, duration and bounding box.
+    Inspect(inspect::InspectArgs),
+}
+
+/// How a BVH input is read and adjusted; shared by `convert` and `inspect`.
+#[derive(Debug, Args)]
+pub struct InputArgs {
+    /// The input BVH file.
+    input: PathBuf,
+    /// Multiply every length by this factor (0.01 turns centimetres into metres).
+    #[arg(long, default_value_t = 1.0)]
+    scale: f64,
+    /// Resample to this frame rate (slerp of rotations); default: keep the file's rate.
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Keep moving position channels of non-root joints as animated offsets instead of failing.
+    /// They are exported as translation channels (BVH: 6 channels on that joint; glTF:
+    /// a translation sampler; USD: per-frame joint translations).
+    #[arg(long)]
+    keep_translations: bool,
+}
+
+/// A clip read from disk, scaled and resampled as the arguments ask.
+pub struct Loaded {
+    /// The BVH as read (file units, file fps).
+    pub file: omg::io::bvh::BvhFile,
+    /// The skeleton after scaling.
+    pub skeleton: omg::Skeleton,
+    /// The clip after scaling and resampling.
+    pub clip: omg::Clip,
+}
+
+impl InputArgs {
+    /// Reads, scales and resamples the input.
+    pub fn load(&self) -> anyhow::Result<Loaded> {
+        if !(self.scale.is_finite() && self.scale > 0.0) {
+            anyhow::bail!("--scale {}: expected a positive number", self.scale);
+        }
+        if let Some(fps) = self.fps {
+            if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
+                anyhow::bail!("--fps {fps}: expected a number of frames per second in (0, 1000]");
+            }
+        }
+        let options = omg::io::bvh::ReadOptions {
+            keep_translations: self.keep_translations,
+        };
+        let file = omg::io::bvh::read(&self.input, options)?;
+        let skeleton = file.skeleton.scaled(self.scale);
+        let mut clip = file.clip.scaled(self.scale);
+        if let Some(fps) = self.fps {
+            clip = omg::motion::resample::resample(&clip, fps)?;
+        }
+        Ok(Loaded {
+            file,
+            skeleton,
+            clip,
+        })
+    }
+
+    /// The input's file stem, used to name the exported animation.
+    pub fn stem(&self) -> String {
+        self.input
+            .file_stem()
+            .map_or_else(|| "omg".into(), |s| s.to_string_lossy().into_owned())
+    }
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Convert(args) => convert::run(args),
+        Command::Inspect(args) => inspect::run(args),
+    }
+}

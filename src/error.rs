@@ -1,0 +1,82 @@
+//! The library's error type.
+//!
+//! Every error names what it is about: a file and line for bad input, a joint for a bad skeleton,
+//! a path for I/O. Messages are lowercase and carry the offending value and what would be accepted.
+
+use std::path::PathBuf;
+
+/// Errors returned by the omg library.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying I/O error.
+        source: std::io::Error,
+    },
+    /// Input text is malformed at a known line (1-based).
+    #[error("{}:{line}: {message}", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// Input is malformed as a whole (no single line to blame).
+    #[error("{}: {message}", path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// A skeleton breaks one of its invariants.
+    #[error("skeleton '{skeleton}': {message}")]
+    Skeleton {
+        /// The skeleton's name.
+        skeleton: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A clip does not fit its skeleton or has bad values.
+    #[error("clip: {0}")]
+    Clip(String),
+    /// An argument is out of range or unsupported.
+    #[error("{0}")]
+    Argument(String),
+}
+
+/// The library's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// A parse error at `line` of `path`.
+    pub fn parse(path: impl Into<PathBuf>, line: usize, message: impl Into<String>) -> Self {
+        Error::Parse {
+            path: path.into(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    /// An error about `path` as a whole.
+    pub fn invalid(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        Error::Invalid {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+}
