@@ -59,12 +59,15 @@ pub fn run(args: InspectArgs) -> anyhow::Result<()> {
     let loaded = args.input.load()?;
     let (skeleton, clip) = (&loaded.skeleton, &loaded.clip);
     let world = fk::positions(skeleton, clip);
-    let (lo, hi) = world.iter().fold(
-        (DVec3::INFINITY, DVec3::NEG_INFINITY),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
+    let (lo, hi) = world
+        .iter()
+        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(*p), hi.max(*p))
+        });
     let name_of = |ids: &[omg::motion::JointId]| -> Vec<String> {
-        ids.iter().map(|&j| skeleton.joint(j).name.clone()).collect()
+        ids.iter()
+            .map(|&j| skeleton.joint(j).name.clone())
+            .collect()
     };
     let summary = Summary {
         file: args.input.input.display().to_string(),
@@ -93,7 +96,10 @@ pub fn run(args: InspectArgs) -> anyhow::Result<()> {
             frames: clip.frames(),
             joints: skeleton.joints().iter().map(|j| j.name.as_str()).collect(),
             parents: skeleton.parent_indices(),
-            positions: world.chunks(n).map(|f| f.iter().map(|p| p.to_array()).collect()).collect(),
+            positions: world
+                .chunks(n)
+                .map(|f| f.iter().map(|p| p.to_array()).collect())
+                .collect(),
         };
         omg::io::atomic::write_atomic(path, &serde_json::to_vec(&doc)?)?;
     }
@@ -117,11 +123,26 @@ fn print_text(s: &Summary) {
     for (i, j) in s.joints.iter().enumerate() {
         let parent = j.parent.as_deref().unwrap_or("-");
         let order = j.order.as_deref().unwrap_or("-");
-        println!("  {i:>3}  {:<24} parent {:<24} order {order}", j.name, parent);
+        println!(
+            "  {i:>3}  {:<24} parent {:<24} order {order}",
+            j.name, parent
+        );
     }
-    let list = |v: &[String]| if v.is_empty() { "none".to_string() } else { v.join(", ") };
-    println!("folded position channels: {}", list(&s.folded_position_channels));
+    let list = |v: &[String]| {
+        if v.is_empty() {
+            "none".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
+    println!(
+        "folded position channels: {}",
+        list(&s.folded_position_channels)
+    );
     if !s.kept_position_channels.is_empty() {
-        println!("kept position channels: {}", list(&s.kept_position_channels));
+        println!(
+            "kept position channels: {}",
+            list(&s.kept_position_channels)
+        );
     }
 }

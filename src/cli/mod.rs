@@ -19,7 +19,7 @@ pub struct Cli {
 enum Command {
     /// Convert a BVH clip to BVH, glTF binary (.glb) and/or USD (.usda).
     Convert(convert::ConvertArgs),
-    /// Print a motion file's joints, frames, fps, duration and bounding box.
+    /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
     Inspect(inspect::InspectArgs),
 }
 

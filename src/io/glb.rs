@@ -134,8 +134,9 @@ pub fn write(skeleton: &Skeleton, clip: &Clip, options: &ExportOptions) -> Resul
             ..Default::default()
         });
     }
-    let joints: Vec<json::Index<json::Node>> =
-        (0..skeleton.len()).map(|j| json::Index::new(j as u32)).collect();
+    let joints: Vec<json::Index<json::Node>> = (0..skeleton.len())
+        .map(|j| json::Index::new(j as u32))
+        .collect();
 
     // Inverse bind matrices of the rest pose.
     let ibm: Vec<f32> = rest_world(skeleton)
@@ -195,7 +196,9 @@ fn animation(bin: &mut Bin, skeleton: &Skeleton, clip: &Clip, options: &ExportOp
     use json::accessor::Type;
     use json::animation::{Channel, Interpolation, Property, Sampler, Target};
     let frames = clip.frames();
-    let times: Vec<f32> = (0..frames).map(|i| (i as f64 / clip.fps()) as f32).collect();
+    let times: Vec<f32> = (0..frames)
+        .map(|i| (i as f64 / clip.fps()) as f32)
+        .collect();
     let time_bounds = (
         json::Value::from(vec![times[0]]),
         json::Value::from(vec![times[frames - 1]]),

@@ -81,8 +81,14 @@ pub fn encode(
 ) -> Result<Vec<u8>> {
     clip.check_fits(skeleton)?;
     Ok(match format {
-        Format::Bvh => bvh::write(skeleton, clip, bvh::WriteOptions { order: options.order })
-            .into_bytes(),
+        Format::Bvh => bvh::write(
+            skeleton,
+            clip,
+            bvh::WriteOptions {
+                order: options.order,
+            },
+        )
+        .into_bytes(),
         Format::Glb => glb::write(skeleton, clip, options)?,
         Format::Usda => usda::write(skeleton, clip, options).into_bytes(),
     })

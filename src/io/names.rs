@@ -2,7 +2,10 @@
 
 /// Makes each name keep only characters for which `ok` holds (others become `_`), be non-empty,
 /// and be unique. Names that are already valid and unique come back unchanged.
-pub fn unique_names<'a>(names: impl Iterator<Item = &'a str>, ok: impl Fn(char) -> bool) -> Vec<String> {
+pub fn unique_names<'a>(
+    names: impl Iterator<Item = &'a str>,
+    ok: impl Fn(char) -> bool,
+) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for name in names {
         let mut clean: String = name.chars().map(|c| if ok(c) { c } else { '_' }).collect();

@@ -104,10 +104,19 @@ fn tokens(out: &mut String, items: &[String]) {
 
 /// The joint path tokens of `skeleton`: `Hips`, `Hips/Spine`, …, names made prim-safe.
 pub fn joint_paths(skeleton: &Skeleton) -> Vec<String> {
-    let names = unique_names(skeleton.joints().iter().map(|j| j.name.as_str()), identifier_char);
+    let names = unique_names(
+        skeleton.joints().iter().map(|j| j.name.as_str()),
+        identifier_char,
+    );
     let names: Vec<String> = names
         .into_iter()
-        .map(|n| if n.starts_with(|c: char| c.is_ascii_digit()) { format!("_{n}") } else { n })
+        .map(|n| {
+            if n.starts_with(|c: char| c.is_ascii_digit()) {
+                format!("_{n}")
+            } else {
+                n
+            }
+        })
         .collect();
     let mut paths: Vec<String> = Vec::with_capacity(names.len());
     for (j, joint) in skeleton.joints().iter().enumerate() {
@@ -149,7 +158,11 @@ pub fn write(skeleton: &Skeleton, clip: &Clip, options: &ExportOptions) -> Strin
         .iter()
         .map(|j| DMat4::from_translation(j.offset));
     matrices(&mut out, local);
-    writeln!(out, "\n        rel skel:animationSource = </{name}/Skel/Anim>\n").expect("string");
+    writeln!(
+        out,
+        "\n        rel skel:animationSource = </{name}/Skel/Anim>\n"
+    )
+    .expect("string");
     animation(&mut out, skeleton, clip, &paths);
     out.push_str("    }\n");
     if options.mesh {
@@ -161,7 +174,9 @@ pub fn write(skeleton: &Skeleton, clip: &Clip, options: &ExportOptions) -> Strin
 
 fn animation(out: &mut String, skeleton: &Skeleton, clip: &Clip, paths: &[String]) {
     let n = skeleton.len();
-    out.push_str("        def SkelAnimation \"Anim\"\n        {\n            uniform token[] joints = ");
+    out.push_str(
+        "        def SkelAnimation \"Anim\"\n        {\n            uniform token[] joints = ",
+    );
     tokens(out, paths);
     out.push_str("\n            float3[] translations.timeSamples = {\n");
     // Static joints write the same translation every frame: format it once.
@@ -176,11 +191,11 @@ fn animation(out: &mut String, skeleton: &Skeleton, clip: &Clip, paths: &[String
         .collect();
     for f in 0..clip.frames() {
         write!(out, "                {}: [", f + 1).expect("string");
-        for j in 0..n {
+        for (j, fixed) in fixed.iter().enumerate() {
             if j > 0 {
                 out.push_str(", ");
             }
-            match &fixed[j] {
+            match fixed {
                 Some(s) => out.push_str(s),
                 None => vec3_32(out, clip.local_translation(skeleton, f, JointId(j))),
             }

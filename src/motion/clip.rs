@@ -30,7 +30,9 @@ impl Clip {
         rotations: Vec<DQuat>,
     ) -> Result<Clip> {
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::Clip(format!("fps must be a positive number, got {fps}")));
+            return Err(Error::Clip(format!(
+                "fps must be a positive number, got {fps}"
+            )));
         }
         let frames = root_translation.len();
         if frames == 0 {
@@ -44,9 +46,13 @@ impl Clip {
             )));
         }
         let bad = root_translation.iter().any(|t| !t.is_finite())
-            || rotations.iter().any(|q| !q.is_finite() || q.length() < 1e-9);
+            || rotations
+                .iter()
+                .any(|q| !q.is_finite() || q.length() < 1e-9);
         if bad {
-            return Err(Error::Clip("non-finite or zero rotation or translation".into()));
+            return Err(Error::Clip(
+                "non-finite or zero rotation or translation".into(),
+            ));
         }
         Ok(Clip {
             fps,
@@ -70,7 +76,10 @@ impl Clip {
     /// Animates the local translation of non-root joint `joint` (one entry per frame).
     pub fn set_animated_offset(&mut self, joint: JointId, track: Vec<DVec3>) -> Result<()> {
         if joint.0 == 0 || joint.0 >= self.joints {
-            return Err(Error::Clip(format!("joint {} cannot carry an offset track", joint.0)));
+            return Err(Error::Clip(format!(
+                "joint {} cannot carry an offset track",
+                joint.0
+            )));
         }
         if track.len() != self.frames() || track.iter().any(|t| !t.is_finite()) {
             return Err(Error::Clip(format!(

@@ -26,7 +26,11 @@ pub fn resample(clip: &Clip, fps: f64) -> Result<Clip> {
             let src = i as f64 * clip.fps() / fps;
             let k = (src.floor() as usize).min(frames_in - 1);
             let k = k.min(frames_in.saturating_sub(2));
-            let a = if frames_in == 1 { 0.0 } else { (src - k as f64).clamp(0.0, 1.0) };
+            let a = if frames_in == 1 {
+                0.0
+            } else {
+                (src - k as f64).clamp(0.0, 1.0)
+            };
             (k, a)
         })
         .collect();

@@ -136,7 +136,9 @@ impl FromStr for EulerOrder {
             .into_iter()
             .find(|o| o.name().eq_ignore_ascii_case(s))
             .ok_or_else(|| {
-                format!("unknown rotation order '{s}' (expected one of XYZ, XZY, YXZ, YZX, ZXY, ZYX)")
+                format!(
+                    "unknown rotation order '{s}' (expected one of XYZ, XZY, YXZ, YZX, ZXY, ZYX)"
+                )
             })
     }
 }
@@ -183,7 +185,11 @@ pub fn matrix_to_euler(m: &DMat3, order: EulerOrder, previous: Option<DVec3>) ->
     let pi = std::f64::consts::PI;
     let second = DVec3::new(a + pi, pi - b, c + pi);
     let near = |v: DVec3| {
-        let w = DVec3::new(unwrap(v.x, prev.x), unwrap(v.y, prev.y), unwrap(v.z, prev.z));
+        let w = DVec3::new(
+            unwrap(v.x, prev.x),
+            unwrap(v.y, prev.y),
+            unwrap(v.z, prev.z),
+        );
         let d = (w - prev).abs();
         (w, d.x + d.y + d.z)
     };
@@ -283,7 +289,10 @@ mod tests {
 
     #[test]
     fn sixd_of_identity() {
-        assert_eq!(matrix_to_6d(&DMat3::IDENTITY), [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        assert_eq!(
+            matrix_to_6d(&DMat3::IDENTITY),
+            [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        );
     }
 
     #[test]

@@ -106,7 +106,10 @@ impl Skeleton {
             }
             let finite = joint.offset.is_finite() && joint.end_site.is_none_or(|e| e.is_finite());
             if !finite {
-                return Err(fail(format!("joint '{}' has a non-finite offset", joint.name)));
+                return Err(fail(format!(
+                    "joint '{}' has a non-finite offset",
+                    joint.name
+                )));
             }
         }
         let mut children = vec![Vec::new(); joints.len()];
@@ -246,8 +249,15 @@ mod tests {
     fn rejects_bad_hierarchies() {
         let dup = vec![joint("a", None, 0.0), joint("a", Some(0), 1.0)];
         let err = Skeleton::new("s", dup).unwrap_err().to_string();
-        assert_eq!(err, "skeleton 's': duplicate joint name 'a' (joints 0 and 1)");
-        let order = vec![joint("a", None, 0.0), joint("b", Some(2), 1.0), joint("c", Some(0), 1.0)];
+        assert_eq!(
+            err,
+            "skeleton 's': duplicate joint name 'a' (joints 0 and 1)"
+        );
+        let order = vec![
+            joint("a", None, 0.0),
+            joint("b", Some(2), 1.0),
+            joint("c", Some(0), 1.0),
+        ];
         assert!(Skeleton::new("s", order).is_err());
         let two_roots = vec![joint("a", None, 0.0), joint("b", None, 1.0)];
         assert!(Skeleton::new("s", two_roots).is_err());
@@ -257,7 +267,11 @@ mod tests {
     fn rest_positions_sum_offsets() {
         let s = Skeleton::new(
             "s",
-            vec![joint("a", None, 1.0), joint("b", Some(0), 0.5), joint("c", Some(1), 0.25)],
+            vec![
+                joint("a", None, 1.0),
+                joint("b", Some(0), 0.5),
+                joint("c", Some(1), 0.25),
+            ],
         )
         .unwrap();
         assert_eq!(s.rest_positions()[2], DVec3::new(0.0, 1.75, 0.0));

@@ -29,7 +29,10 @@ use crate::motion::skeleton::{Joint, JointId, Roles, Skeleton, PRIMAL_SLOTS};
 /// The skeleton files compiled into the binary: (name, TOML text).
 pub const BUILTIN: [(&str, &str); 4] = [
     ("dog-mann", include_str!("../../skeletons/dog-mann.toml")),
-    ("human-bandai", include_str!("../../skeletons/human-bandai.toml")),
+    (
+        "human-bandai",
+        include_str!("../../skeletons/human-bandai.toml"),
+    ),
     ("smal35", include_str!("../../skeletons/smal35.toml")),
     ("smpl22", include_str!("../../skeletons/smpl22.toml")),
 ];
@@ -76,9 +79,9 @@ pub struct SkeletonFile {
 /// Parses skeleton TOML `text`; `origin` names the file in errors.
 pub fn parse(text: &str, origin: &Path) -> Result<SkeletonFile> {
     let file: FileSkeleton = toml::from_str(text).map_err(|e| {
-        let line = e
-            .span()
-            .map_or(1, |s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        let line = e.span().map_or(1, |s| {
+            text[..s.start.min(text.len())].matches('\n').count() + 1
+        });
         Error::parse(origin, line, e.message().to_lowercase())
     })?;
     if file.units != "m" {
@@ -95,7 +98,10 @@ pub fn parse(text: &str, origin: &Path) -> Result<SkeletonFile> {
             Some(p) => Some(JointId(index_of(&joints, p).ok_or_else(|| {
                 Error::invalid(
                     origin,
-                    format!("joint '{}' names parent '{p}', which is not listed before it", j.name),
+                    format!(
+                        "joint '{}' names parent '{p}', which is not listed before it",
+                        j.name
+                    ),
                 )
             })?)),
         };
@@ -109,18 +115,25 @@ pub fn parse(text: &str, origin: &Path) -> Result<SkeletonFile> {
     let mut skeleton = Skeleton::new(file.name.clone(), joints)?;
     if let Some(roles) = &file.roles {
         let lookup = |name: &String| {
-            skeleton.find(name).ok_or_else(|| {
-                Error::invalid(origin, format!("role names unknown joint '{name}'"))
-            })
+            skeleton
+                .find(name)
+                .ok_or_else(|| Error::invalid(origin, format!("role names unknown joint '{name}'")))
         };
         let primal: Vec<JointId> = roles.primal.iter().map(lookup).collect::<Result<_>>()?;
         let primal: [JointId; PRIMAL_SLOTS] = primal.try_into().map_err(|p: Vec<JointId>| {
             Error::invalid(
                 origin,
-                format!("roles.primal lists {} joints (expected {PRIMAL_SLOTS})", p.len()),
+                format!(
+                    "roles.primal lists {} joints (expected {PRIMAL_SLOTS})",
+                    p.len()
+                ),
             )
         })?;
-        let end_effectors = roles.end_effectors.iter().map(lookup).collect::<Result<_>>()?;
+        let end_effectors = roles
+            .end_effectors
+            .iter()
+            .map(lookup)
+            .collect::<Result<_>>()?;
         skeleton = skeleton.with_roles(Roles {
             primal,
             end_effectors,
@@ -142,7 +155,10 @@ pub fn load(path: &Path) -> Result<SkeletonFile> {
 pub fn builtin(name: &str) -> Result<SkeletonFile> {
     let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
         let known: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
-        Error::Argument(format!("unknown skeleton '{name}' (known: {})", known.join(", ")))
+        Error::Argument(format!(
+            "unknown skeleton '{name}' (known: {})",
+            known.join(", ")
+        ))
     })?;
     parse(text, Path::new(&format!("skeletons/{name}.toml")))
 }
@@ -160,7 +176,11 @@ pub fn to_toml(skeleton: &Skeleton, description: &str) -> String {
             end_site: j.end_site.map(round),
         })
         .collect();
-    let names = |ids: &[JointId]| ids.iter().map(|&i| skeleton.joint(i).name.clone()).collect();
+    let names = |ids: &[JointId]| {
+        ids.iter()
+            .map(|&i| skeleton.joint(i).name.clone())
+            .collect()
+    };
     let file = FileSkeleton {
         name: skeleton.name().to_string(),
         description: description.to_string(),

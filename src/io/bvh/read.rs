@@ -138,7 +138,10 @@ impl<'a> Parser<'a> {
     fn token(&mut self, expected: &str) -> Result<(usize, &'a str)> {
         let last = self.lex.line;
         self.lex.next().ok_or_else(|| {
-            self.err(last, format!("file ends early: expected {expected} (truncated file?)"))
+            self.err(
+                last,
+                format!("file ends early: expected {expected} (truncated file?)"),
+            )
         })
     }
 
@@ -263,7 +266,11 @@ fn fps_of(frame_time: f64) -> f64 {
 pub fn read(path: &Path, options: ReadOptions) -> Result<BvhFile> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let text = std::str::from_utf8(&bytes).map_err(|e| {
-        let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+        let line = bytes[..e.valid_up_to()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1;
         Error::parse(path, line, "the file is not UTF-8 text")
     })?;
     parse(text, path, options)
@@ -278,14 +285,22 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
     };
     let (line, first) = p.token("HIERARCHY")?;
     if first != "HIERARCHY" {
-        return Err(p.err(line, format!("expected 'HIERARCHY' at the start, found '{first}'")));
+        return Err(p.err(
+            line,
+            format!("expected 'HIERARCHY' at the start, found '{first}'"),
+        ));
     }
     let line = p.expect("ROOT")?;
     p.joint(line, None)?;
     let (line, t) = p.token("MOTION")?;
     match t {
         "MOTION" => {}
-        "ROOT" => return Err(p.err(line, "a second ROOT: only one skeleton per file is supported")),
+        "ROOT" => {
+            return Err(p.err(
+                line,
+                "a second ROOT: only one skeleton per file is supported",
+            ))
+        }
         other => return Err(p.err(line, format!("unknown keyword '{other}' (expected MOTION)"))),
     }
     p.expect("Frames:")?;
@@ -301,7 +316,10 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
     let tline = p.lex.line;
     let frame_time = p.number("Frame Time")?;
     if frame_time <= 0.0 {
-        return Err(p.err(tline, format!("Frame Time {frame_time} (expected a positive number of seconds)")));
+        return Err(p.err(
+            tline,
+            format!("Frame Time {frame_time} (expected a positive number of seconds)"),
+        ));
     }
     let rest = p.lex.rest_of_line();
     if let Some(extra) = rest.first() {
@@ -319,7 +337,10 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
             }
             count += 1;
             let v = parse_finite(token).map_err(|why| {
-                p.err(line, format!("value {count} of frame {} '{token}' {why}", read + 1))
+                p.err(
+                    line,
+                    format!("value {count} of frame {} '{token}' {why}", read + 1),
+                )
             })?;
             values.push(v);
         }
@@ -329,7 +350,10 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
         if count != width {
             return Err(p.err(
                 line,
-                format!("frame {} has {count} values (expected {width}, one per channel)", read + 1),
+                format!(
+                    "frame {} has {count} values (expected {width}, one per channel)",
+                    read + 1
+                ),
             ));
         }
         read += 1;
@@ -360,7 +384,10 @@ fn build(
     let mut tracks: Vec<Option<Vec<DVec3>>> = vec![None; n];
     let mut start = 0usize;
     for (j, joint) in raw.iter().enumerate() {
-        let has_position = joint.channels.iter().any(|c| matches!(c, Channel::Position(_)));
+        let has_position = joint
+            .channels
+            .iter()
+            .any(|c| matches!(c, Channel::Position(_)));
         let mut track = has_position.then(|| vec![joint.offset; frames]);
         for f in 0..frames {
             let row = &values[f * width + start..f * width + start + joint.channels.len()];
@@ -437,7 +464,9 @@ fn build(
                     Channel::Position(_) => None,
                 })
                 .collect();
-            <[Axis; 3]>::try_from(axes).ok().and_then(EulerOrder::from_axes)
+            <[Axis; 3]>::try_from(axes)
+                .ok()
+                .and_then(EulerOrder::from_axes)
         })
         .collect();
     let name = path

@@ -49,14 +49,29 @@ pub fn write(skeleton: &Skeleton, clip: &Clip, options: WriteOptions) -> String 
         .join(" ");
     let mut out = String::with_capacity(64 * skeleton.len() + clip.frames() * skeleton.len() * 30);
     out.push_str("HIERARCHY\n");
-    hierarchy(skeleton, clip, &names, &rot_channels, JointId(0), 0, &mut out);
-    writeln!(out, "MOTION\nFrames: {}\nFrame Time: {:.9}", clip.frames(), 1.0 / clip.fps())
-        .expect("writing to a String cannot fail");
+    hierarchy(
+        skeleton,
+        clip,
+        &names,
+        &rot_channels,
+        JointId(0),
+        0,
+        &mut out,
+    );
+    writeln!(
+        out,
+        "MOTION\nFrames: {}\nFrame Time: {:.9}",
+        clip.frames(),
+        1.0 / clip.fps()
+    )
+    .expect("writing to a String cannot fail");
+    // Channel values follow the hierarchy's depth-first order, which may differ from joint order.
+    let order_dfs = depth_first(skeleton);
     let mut previous: Vec<Option<DVec3>> = vec![None; skeleton.len()];
     for f in 0..clip.frames() {
         let pose = clip.pose(f);
         push_vec(&mut out, clip.root_translation()[f]);
-        for j in 0..skeleton.len() {
+        for &j in &order_dfs {
             if j > 0 {
                 if let Some(track) = clip.animated_offset(JointId(j)) {
                     out.push(' ');
@@ -66,9 +81,23 @@ pub fn write(skeleton: &Skeleton, clip: &Clip, options: WriteOptions) -> String 
             let e = quat_to_euler(pose[j], order, previous[j]);
             previous[j] = Some(e);
             out.push(' ');
-            push_vec(&mut out, DVec3::new(e.x.to_degrees(), e.y.to_degrees(), e.z.to_degrees()));
+            push_vec(
+                &mut out,
+                DVec3::new(e.x.to_degrees(), e.y.to_degrees(), e.z.to_degrees()),
+            );
         }
         out.push('\n');
+    }
+    out
+}
+
+/// Joint indices in depth-first order (children in index order), as the hierarchy lists them.
+fn depth_first(skeleton: &Skeleton) -> Vec<usize> {
+    let mut out = Vec::with_capacity(skeleton.len());
+    let mut stack = vec![JointId(0)];
+    while let Some(id) = stack.pop() {
+        out.push(id.0);
+        stack.extend(skeleton.children(id).iter().rev());
     }
     out
 }
@@ -91,7 +120,10 @@ fn hierarchy(
     push_vec(out, offset);
     out.push('\n');
     if clip.has_translation_track(id) {
-        writeln!(out, "{pad}\tCHANNELS 6 Xposition Yposition Zposition {rot_channels}")
+        writeln!(
+            out,
+            "{pad}\tCHANNELS 6 Xposition Yposition Zposition {rot_channels}"
+        )
     } else {
         writeln!(out, "{pad}\tCHANNELS 3 {rot_channels}")
     }

@@ -1,0 +1,185 @@
+//! Every kind of bad BVH input: exit code 2, a message naming file, line and expectation, and no
+//! output file.
+
+use super::util::{omg, scratch, text};
+
+const GOOD: &str = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n  JOINT Spine\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site\n    {\n      OFFSET 0 5 0\n    }\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.033333\n0 90 0 0 0 0 10 0 0\n1 90 0 0 5 0 20 0 0\n";
+
+/// Converts `bvh` text and asserts failure with exit code 2, a message containing `file:line`
+/// and `expect`, and no output left behind.
+fn assert_rejected(bvh: &str, line: usize, expect: &str) {
+    let dir = scratch();
+    let input = dir.path().join("bad.bvh");
+    std::fs::write(&input, bvh).unwrap();
+    let outs: Vec<_> = ["bvh", "glb", "usda"]
+        .iter()
+        .map(|e| dir.path().join(format!("out.{e}")))
+        .collect();
+    let mut args = vec!["convert", input.to_str().unwrap()];
+    for o in &outs {
+        args.extend(["-o", o.to_str().unwrap()]);
+    }
+    let out = omg(&args);
+    let all = text(&out);
+    assert_eq!(out.status.code(), Some(2), "{all}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let place = format!("bad.bvh:{line}:");
+    assert!(stderr.contains(&place), "expected '{place}' in:\n{all}");
+    assert!(stderr.contains(expect), "expected '{expect}' in:\n{all}");
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "bad.bvh")
+        .collect();
+    assert!(left.is_empty(), "files left behind: {left:?}");
+}
+
+#[test]
+fn good_input_converts() {
+    let dir = scratch();
+    let input = dir.path().join("good.bvh");
+    std::fs::write(&input, GOOD).unwrap();
+    let o = dir.path().join("o.glb");
+    let out = omg(&[
+        "convert",
+        input.to_str().unwrap(),
+        "-o",
+        o.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(o.is_file());
+}
+
+#[test]
+fn truncated_file() {
+    let cut = &GOOD[..GOOD.find("CHANNELS 3").unwrap() + 10];
+    assert_rejected(cut, 9, "file ends early");
+}
+
+#[test]
+fn truncated_frames() {
+    let cut = GOOD.trim_end().rsplit_once('\n').unwrap().0;
+    assert_rejected(cut, 19, "file ends after 1 of 2 frames");
+}
+
+#[test]
+fn wrong_value_count() {
+    assert_rejected(
+        &GOOD.replace("1 90 0 0 5 0 20 0 0", "1 90 0 0 5 0 20 0"),
+        20,
+        "frame 2 has 8 values (expected 9",
+    );
+}
+
+#[test]
+fn non_numeric_value() {
+    assert_rejected(
+        &GOOD.replace("1 90 0 0 5", "1 90 abc 0 5"),
+        20,
+        "value 3 of frame 2 'abc' is not a number",
+    );
+}
+
+#[test]
+fn nan_value() {
+    assert_rejected(
+        &GOOD.replace("0 90 0 0 0 0 10", "0 90 0 NaN 0 0 10"),
+        19,
+        "'NaN' is not a finite number",
+    );
+}
+
+#[test]
+fn zero_frames() {
+    assert_rejected(&GOOD.replace("Frames: 2", "Frames: 0"), 17, "Frames: 0");
+}
+
+#[test]
+fn unknown_keyword() {
+    assert_rejected(
+        &GOOD.replace("JOINT Spine", "JIONT Spine"),
+        6,
+        "unknown keyword 'JIONT'",
+    );
+}
+
+#[test]
+fn duplicate_joint_names() {
+    assert_rejected(
+        &GOOD.replace("JOINT Spine", "JOINT Hips"),
+        6,
+        "duplicate joint name 'Hips'",
+    );
+}
+
+#[test]
+fn crlf_tabs_and_extra_blank_lines_are_fine() {
+    let messy = GOOD.replace("  ", "\t").replace('\n', "\r\n") + "\r\n\r\n";
+    let dir = scratch();
+    let input = dir.path().join("messy.bvh");
+    std::fs::write(&input, messy).unwrap();
+    let out = omg(&["inspect", input.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["frames"], 2);
+    assert_eq!(v["fps"], 30.0);
+}
+
+#[test]
+fn moving_child_positions_need_the_flag() {
+    let six = GOOD
+        .replace(
+            "OFFSET 0 10 0\n    CHANNELS 3 Zrotation",
+            "OFFSET 0 10 0\n    CHANNELS 6 Xposition Yposition Zposition Zrotation",
+        )
+        .replace("0 90 0 0 0 0 10 0 0", "0 90 0 0 0 0 0 10 0 10 0 0")
+        .replace("1 90 0 0 5 0 20 0 0", "1 90 0 0 5 0 0 12 0 20 0 0");
+    assert_rejected(
+        &six,
+        9,
+        "joint 'Spine' has position channels (Xposition Yposition Zposition) that move",
+    );
+    let dir = scratch();
+    let input = dir.path().join("six.bvh");
+    std::fs::write(&input, &six).unwrap();
+    let o = dir.path().join("o.bvh");
+    let out = omg(&[
+        "convert",
+        input.to_str().unwrap(),
+        "--keep-translations",
+        "-o",
+        o.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let written = std::fs::read_to_string(&o).unwrap();
+    assert_eq!(written.matches("CHANNELS 6").count(), 2, "{written}");
+}
+
+#[test]
+fn unknown_output_extension_writes_nothing() {
+    let dir = scratch();
+    let o = dir.path().join("x.fbx");
+    let ok = dir.path().join("x.glb");
+    let out = omg(&[
+        "convert",
+        "fixtures/tiny.bvh",
+        "-o",
+        ok.to_str().unwrap(),
+        "-o",
+        o.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown output format '.fbx'"));
+    assert!(!ok.exists() && !o.exists());
+}
+
+#[test]
+fn missing_input_names_the_file() {
+    let out = omg(&["inspect", "no/such.bvh"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no/such.bvh"),
+        "{}",
+        text(&out)
+    );
+}
