@@ -2,6 +2,7 @@
 
 mod convert;
 mod inspect;
+mod skeleton;
 
 use std::path::PathBuf;
 
@@ -21,6 +22,8 @@ enum Command {
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
     Inspect(inspect::InspectArgs),
+    /// Derive skeleton files from captures; list the built-in skeletons.
+    Skeleton(skeleton::SkeletonArgs),
 }
 
 /// How a BVH input is read and adjusted; shared by `convert` and `inspect`.
@@ -91,5 +94,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Convert(args) => convert::run(args),
         Command::Inspect(args) => inspect::run(args),
+        Command::Skeleton(args) => skeleton::run(args),
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod clip;
 pub mod fk;
+pub mod repose;
 pub mod resample;
 pub mod rotation;
 pub mod skeleton;

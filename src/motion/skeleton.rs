@@ -54,6 +54,10 @@ pub struct Roles {
     pub primal: [JointId; PRIMAL_SLOTS],
     /// End effectors, whose velocities the cross-domain loss compares.
     pub end_effectors: Vec<JointId>,
+    /// Left hip, right hip, left shoulder, right shoulder: they define which way the body faces.
+    pub across: Option<[JointId; 4]>,
+    /// Joints that touch the floor when standing (feet, toes); leaves count with their end site.
+    pub contacts: Vec<JointId>,
 }
 
 /// A checked joint hierarchy.
@@ -127,7 +131,12 @@ impl Skeleton {
     /// Attaches roles, checking that the end effectors are distinct.
     pub fn with_roles(mut self, roles: Roles) -> Result<Skeleton> {
         let n = self.joints.len();
-        let all = roles.primal.iter().chain(&roles.end_effectors);
+        let all = roles
+            .primal
+            .iter()
+            .chain(&roles.end_effectors)
+            .chain(roles.across.iter().flatten())
+            .chain(&roles.contacts);
         if let Some(bad) = all.clone().find(|j| j.0 >= n) {
             return Err(Error::Skeleton {
                 skeleton: self.name,

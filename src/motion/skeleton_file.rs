@@ -20,7 +20,7 @@
 
 use std::path::Path;
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -58,6 +58,8 @@ struct FileJoint {
     offset: [f64; 3],
     #[serde(default, skip_serializing_if = "Option::is_none")]
     end_site: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    source_rest: Option<[f64; 4]>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -65,6 +67,10 @@ struct FileJoint {
 struct FileRoles {
     primal: Vec<String>,
     end_effectors: Vec<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    across: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    contacts: Vec<String>,
 }
 
 /// A skeleton file's contents: the skeleton and its one-line description.
@@ -74,6 +80,9 @@ pub struct SkeletonFile {
     pub skeleton: Skeleton,
     /// One sentence on what the skeleton is.
     pub description: String,
+    /// For skeletons re-posed from a capture rig: per joint, the world rotation of the source
+    /// rig's joint frame in the pose that is this skeleton's rest (see [`crate::motion::repose`]).
+    pub source_rest: Option<Vec<DQuat>>,
 }
 
 /// Parses skeleton TOML `text`; `origin` names the file in errors.
@@ -134,14 +143,55 @@ pub fn parse(text: &str, origin: &Path) -> Result<SkeletonFile> {
             .iter()
             .map(lookup)
             .collect::<Result<_>>()?;
+        let across = match &roles.across {
+            None => None,
+            Some(names) => {
+                let ids: Vec<JointId> = names.iter().map(lookup).collect::<Result<_>>()?;
+                Some(ids.try_into().map_err(|v: Vec<JointId>| {
+                    Error::invalid(
+                        origin,
+                        format!(
+                            "roles.across lists {} joints (expected 4: left hip, right hip, left shoulder, right shoulder)",
+                            v.len()
+                        ),
+                    )
+                })?)
+            }
+        };
+        let contacts = roles.contacts.iter().map(lookup).collect::<Result<_>>()?;
         skeleton = skeleton.with_roles(Roles {
             primal,
             end_effectors,
+            across,
+            contacts,
         })?;
     }
+    let given = file.joints.iter().filter(|j| j.source_rest.is_some()).count();
+    let source_rest = match given {
+        0 => None,
+        n if n == file.joints.len() => Some(
+            file.joints
+                .iter()
+                .map(|j| {
+                    let [w, x, y, z] = j.source_rest.expect("counted");
+                    DQuat::from_xyzw(x, y, z, w).normalize()
+                })
+                .collect(),
+        ),
+        n => {
+            return Err(Error::invalid(
+                origin,
+                format!(
+                    "{n} of {} joints give source_rest (give it for all or none)",
+                    file.joints.len()
+                ),
+            ))
+        }
+    };
     Ok(SkeletonFile {
         skeleton,
         description: file.description,
+        source_rest,
     })
 }
 
@@ -163,17 +213,21 @@ pub fn builtin(name: &str) -> Result<SkeletonFile> {
     parse(text, Path::new(&format!("skeletons/{name}.toml")))
 }
 
-/// Serialises `skeleton` as a skeleton file (numbers rounded to 1e-6 m).
-pub fn to_toml(skeleton: &Skeleton, description: &str) -> String {
+/// Serialises a skeleton file (lengths rounded to 1e-6 m, rotations to 1e-9).
+pub fn to_toml(file: &SkeletonFile) -> String {
+    let skeleton = &file.skeleton;
     let round = |v: DVec3| v.to_array().map(|x| (x * 1e6).round() / 1e6 + 0.0);
+    let round_q = |q: DQuat| [q.w, q.x, q.y, q.z].map(|x| (x * 1e9).round() / 1e9 + 0.0);
     let joints = skeleton
         .joints()
         .iter()
-        .map(|j| FileJoint {
+        .enumerate()
+        .map(|(i, j)| FileJoint {
             name: j.name.clone(),
             parent: j.parent.map(|p| skeleton.joint(p).name.clone()),
             offset: round(j.offset),
             end_site: j.end_site.map(round),
+            source_rest: file.source_rest.as_ref().map(|r| round_q(r[i])),
         })
         .collect();
     let names = |ids: &[JointId]| {
@@ -183,12 +237,14 @@ pub fn to_toml(skeleton: &Skeleton, description: &str) -> String {
     };
     let file = FileSkeleton {
         name: skeleton.name().to_string(),
-        description: description.to_string(),
+        description: file.description.clone(),
         units: "m".into(),
         joints,
         roles: skeleton.roles().map(|r| FileRoles {
             primal: names(&r.primal),
             end_effectors: names(&r.end_effectors),
+            across: r.across.map(|a| names(&a)),
+            contacts: names(&r.contacts),
         }),
     };
     toml::to_string(&file).expect("skeleton files always serialise")
@@ -210,7 +266,7 @@ mod tests {
     #[test]
     fn round_trips_through_toml() {
         let file = builtin("dog-mann").unwrap();
-        let text = to_toml(&file.skeleton, &file.description);
+        let text = to_toml(&file);
         let back = parse(&text, Path::new("x.toml")).unwrap();
         assert_eq!(back.skeleton, file.skeleton);
     }
