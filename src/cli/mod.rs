@@ -1,6 +1,7 @@
 //! Command-line interface: clap structs (their doc comments are `--help`) and dispatch.
 
 mod convert;
+mod data;
 mod inspect;
 mod skeleton;
 
@@ -22,6 +23,8 @@ enum Command {
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
     Inspect(inspect::InspectArgs),
+    /// Build and inspect training datasets from motion capture.
+    Data(data::DataArgs),
     /// Derive skeleton files from captures; list the built-in skeletons.
     Skeleton(skeleton::SkeletonArgs),
 }
@@ -95,5 +98,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Convert(args) => convert::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Skeleton(args) => skeleton::run(args),
+        Command::Data(args) => data::run(args),
     }
 }

@@ -53,7 +53,11 @@ pub fn run(args: SkeletonArgs) -> anyhow::Result<()> {
         SkeletonCommand::List => {
             for (name, _) in skeleton_file::BUILTIN {
                 let file = skeleton_file::builtin(name)?;
-                println!("{name:<14} {:>3} joints  {}", file.skeleton.len(), file.description);
+                println!(
+                    "{name:<14} {:>3} joints  {}",
+                    file.skeleton.len(),
+                    file.description
+                );
             }
             Ok(())
         }

@@ -2,4 +2,12 @@
 //!
 //! Nothing here trains or runs a network; the model reads what this module writes.
 
+pub mod build;
+pub mod canonical;
+pub mod caption;
+pub mod detect;
+pub mod features;
 pub mod rig;
+pub mod source;
+pub mod split;
+pub mod store;

@@ -39,7 +39,11 @@ fn prepare(bvh: &BvhFile, scale: f64, target_root: Option<&str>) -> Result<(Skel
 fn rest_floor(skeleton: &Skeleton, contacts: &[JointId]) -> f64 {
     let rest = skeleton.rest_positions();
     let all: Vec<JointId> = (0..skeleton.len()).map(JointId).collect();
-    let ids = if contacts.is_empty() { &all[..] } else { contacts };
+    let ids = if contacts.is_empty() {
+        &all[..]
+    } else {
+        contacts
+    };
     ids.iter()
         .flat_map(|&j| {
             let tip = skeleton
@@ -60,7 +64,10 @@ pub fn map_roles(template: &Skeleton, skeleton: &Skeleton) -> Result<Option<Role
         let name = &template.joint(*j).name;
         skeleton.find(name).ok_or_else(|| Error::Skeleton {
             skeleton: skeleton.name().to_string(),
-            message: format!("has no joint '{name}' named by the roles of '{}'", template.name()),
+            message: format!(
+                "has no joint '{name}' named by the roles of '{}'",
+                template.name()
+            ),
         })
     };
     let primal: Vec<JointId> = r.primal.iter().map(map).collect::<Result<_>>()?;
@@ -120,7 +127,10 @@ pub fn derive(
     if let Some(roles) = roles {
         reposed = reposed.with_roles(roles)?;
     }
-    let contacts = reposed.roles().map(|r| r.contacts.clone()).unwrap_or_default();
+    let contacts = reposed
+        .roles()
+        .map(|r| r.contacts.clone())
+        .unwrap_or_default();
     let floor = rest_floor(&reposed, &contacts);
     let reposed = reposed.with_root_offset(DVec3::new(0.0, -floor, 0.0));
     Ok(SkeletonFile {

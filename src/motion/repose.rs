@@ -98,10 +98,7 @@ pub fn repose_clip(skeleton: &Skeleton, clip: &Clip, rest: &[DQuat]) -> Clip {
 pub fn drop_root(skeleton: &Skeleton, clip: &Clip) -> Result<(Skeleton, Clip)> {
     let fail = |why: &str| Error::Skeleton {
         skeleton: skeleton.name().to_string(),
-        message: format!(
-            "cannot drop root '{}': {why}",
-            skeleton.joints()[0].name
-        ),
+        message: format!("cannot drop root '{}': {why}", skeleton.joints()[0].name),
     };
     if skeleton.children(JointId(0)).len() != 1 || skeleton.len() < 2 {
         return Err(fail("it does not have exactly one child"));
@@ -209,6 +206,9 @@ mod tests {
             assert!(a[f * 2 + 1].distance(b[f]) < 1e-12);
         }
         let (s, c) = two_joint();
-        assert!(drop_root(&s, &c).unwrap_err().to_string().contains("it rotates"));
+        assert!(drop_root(&s, &c)
+            .unwrap_err()
+            .to_string()
+            .contains("it rotates"));
     }
 }

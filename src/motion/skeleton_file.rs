@@ -166,7 +166,11 @@ pub fn parse(text: &str, origin: &Path) -> Result<SkeletonFile> {
             contacts,
         })?;
     }
-    let given = file.joints.iter().filter(|j| j.source_rest.is_some()).count();
+    let given = file
+        .joints
+        .iter()
+        .filter(|j| j.source_rest.is_some())
+        .count();
     let source_rest = match given {
         0 => None,
         n if n == file.joints.len() => Some(
