@@ -14,6 +14,7 @@ pub mod data;
 pub mod error;
 pub mod io;
 pub mod motion;
+pub mod species;
 
 pub use error::{Error, Result};
 pub use motion::{Clip, Skeleton};

@@ -145,6 +145,13 @@ fn run_build(a: BuildArgs) -> anyhow::Result<()> {
             d.frames
         );
     }
+    if !built.too_short.is_empty() {
+        println!(
+            "{} clips are shorter than {} frames at 20 fps and give no windows",
+            built.too_short.len(),
+            omg::data::canonical::MIN_WINDOW
+        );
+    }
     if !built.warnings.is_empty() {
         println!(
             "{} problems skipped (see warnings above)",

@@ -4,6 +4,7 @@ mod convert;
 mod data;
 mod inspect;
 mod skeleton;
+mod species;
 
 use std::path::PathBuf;
 
@@ -23,6 +24,8 @@ enum Command {
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
     Inspect(inspect::InspectArgs),
+    /// List the species omg can animate (`--json` for tools).
+    Species(species::SpeciesArgs),
     /// Build and inspect training datasets from motion capture.
     Data(data::DataArgs),
     /// Derive skeleton files from captures; list the built-in skeletons.
@@ -99,5 +102,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Inspect(args) => inspect::run(args),
         Command::Skeleton(args) => skeleton::run(args),
         Command::Data(args) => data::run(args),
+        Command::Species(args) => species::run(args),
     }
 }

@@ -65,6 +65,8 @@ pub struct Built {
     pub dataset: Dataset,
     /// One line per skipped file or label (only with `skip_bad`).
     pub warnings: Vec<String>,
+    /// Clips shorter than the shortest window, which give no windows.
+    pub too_short: Vec<PathBuf>,
 }
 
 struct Processed {
@@ -135,6 +137,7 @@ fn build_domain(
     domain: &DomainSource,
     skip_bad: bool,
     warnings: &mut Vec<String>,
+    too_short: &mut Vec<PathBuf>,
     progress: &(dyn Fn(&str, usize, usize) + Sync),
 ) -> Result<(DomainIndex, Domain)> {
     let sources = match domain.kind {
@@ -154,11 +157,7 @@ fn build_domain(
     let mut kept: Vec<(&SourceClip, Processed)> = Vec::new();
     for (s, r) in sources.iter().zip(results) {
         match r {
-            Ok(p) if p.windows.is_empty() => warnings.push(format!(
-                "{}: shorter than {} frames at 20 fps, no windows",
-                s.path.display(),
-                canonical::MIN_WINDOW
-            )),
+            Ok(p) if p.windows.is_empty() => too_short.push(s.path.clone()),
             Ok(p) => kept.push((s, p)),
             Err(e) if skip_bad => warnings.push(format!("skipped {e}")),
             Err(e) => return Err(e),
@@ -225,10 +224,11 @@ pub fn build(
     progress: &(dyn Fn(&str, usize, usize) + Sync),
 ) -> Result<Built> {
     let mut warnings = Vec::new();
+    let mut too_short = Vec::new();
     let mut index_domains = BTreeMap::new();
     let mut domains = BTreeMap::new();
     for (name, src) in [("animal", animal), ("human", human)] {
-        let (i, d) = build_domain(name, src, skip_bad, &mut warnings, progress)?;
+        let (i, d) = build_domain(name, src, skip_bad, &mut warnings, &mut too_short, progress)?;
         index_domains.insert(name.to_string(), i);
         domains.insert(name.to_string(), d);
     }
@@ -242,5 +242,6 @@ pub fn build(
             domains,
         },
         warnings,
+        too_short,
     })
 }
