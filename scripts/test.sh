@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command (README, second command): builds omg, installs the real tools the output tests
 # use (Python venv with usd-core and bpy, the npm glTF validator), and runs every test.
-# Set OMG_REQUIRE_DATA=1 to make missing ../shared/data an error instead of a skip (CI does).
+# Set OMG_REQUIRE_DATA=1 to make missing ../shared/data an error instead of a skip (CI does), and
+# OMG_REQUIRE_TEXT_MODEL=1 the same for the text model.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -9,6 +10,9 @@ step() { printf '\n== %s\n' "$*"; }
 
 step "build (release)"
 cargo build --release --locked
+
+step "install the text model"
+scripts/setup.sh
 
 step "install test tools"
 scripts/setup-test-env.sh

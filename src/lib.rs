@@ -15,6 +15,7 @@ pub mod error;
 pub mod io;
 pub mod motion;
 pub mod species;
+pub mod text;
 
 pub use error::{Error, Result};
 pub use motion::{Clip, Skeleton};

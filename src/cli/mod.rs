@@ -2,6 +2,7 @@
 
 mod convert;
 mod data;
+mod embed;
 mod inspect;
 mod skeleton;
 mod species;
@@ -24,6 +25,8 @@ enum Command {
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
     Inspect(inspect::InspectArgs),
+    /// Print sentence embeddings of texts (the model's text space, 384-d).
+    Embed(embed::EmbedArgs),
     /// List the species omg can animate (`--json` for tools).
     Species(species::SpeciesArgs),
     /// Build and inspect training datasets from motion capture.
@@ -103,5 +106,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Skeleton(args) => skeleton::run(args),
         Command::Data(args) => data::run(args),
         Command::Species(args) => species::run(args),
+        Command::Embed(args) => embed::run(args),
     }
 }

@@ -7,6 +7,7 @@ pub mod canonical;
 pub mod caption;
 pub mod detect;
 pub mod features;
+pub mod import;
 pub mod rig;
 pub mod source;
 pub mod split;

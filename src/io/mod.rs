@@ -14,6 +14,7 @@ pub mod bvh;
 pub mod glb;
 pub mod mesh;
 pub mod names;
+pub mod npy;
 pub mod usda;
 
 use std::path::Path;

@@ -5,6 +5,7 @@
 
 pub mod clip;
 pub mod fk;
+pub mod ik;
 pub mod repose;
 pub mod resample;
 pub mod rotation;

@@ -450,3 +450,41 @@ fn species_list_prints_json() {
         .iter()
         .any(|s| s == "stallion"));
 }
+
+#[test]
+fn left_and_right_in_human_captions_match_the_motion() {
+    let Some(ds) = dataset() else { return };
+    let human = &ds.index.domains["human"];
+    let skel = &ds.domains["human"].skeleton.skeleton;
+    let (l, r) = (skel.find("Hand_L").unwrap(), skel.find("Hand_R").unwrap());
+    let mut checked = 0;
+    for w in &human.windows {
+        let side = match w.actions[0].as_str() {
+            "raise-up-left-hand" | "wave-left-hand" => "left",
+            "raise-up-right-hand" | "wave-right-hand" => "right",
+            _ => continue,
+        };
+        assert!(
+            w.captions.iter().all(|c| c.contains(side)),
+            "{}: {:?}",
+            w.id,
+            w.captions
+        );
+        let (_, clip, _) = ds.window(&w.id).unwrap();
+        let pos = fk::positions(skel, &clip);
+        let top = |j: omg::motion::JointId| {
+            pos.chunks(skel.len())
+                .map(|f| f[j.0].y)
+                .fold(f64::MIN, f64::max)
+        };
+        let (hl, hr) = (top(l), top(r));
+        let raised = if side == "left" { hl > hr } else { hr > hl };
+        assert!(
+            raised,
+            "{}: left hand up to {hl:.2} m, right {hr:.2} m",
+            w.id
+        );
+        checked += 1;
+    }
+    assert!(checked > 40, "only {checked} one-handed windows");
+}

@@ -1,0 +1,7 @@
+//! Text: the sentence encoder (all-MiniLM-L6-v2 in candle), its embedding cache, and prompt
+//! understanding (subjects, human ↔ animal rewriting).
+
+pub mod cache;
+pub mod encoder;
+pub mod prompt;
+pub mod words;
