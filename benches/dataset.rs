@@ -5,10 +5,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use omg::data::build::{self, DomainSource, Kind};
+use omg::data::build::{self, DomainSource};
 use omg::data::store;
 use omg::io::bvh::{self, ReadOptions};
-use omg::motion::skeleton_file;
 
 fn median_s(mut f: impl FnMut()) -> f64 {
     let mut t: Vec<f64> = (0..3)
@@ -55,20 +54,7 @@ fn main() {
             bvh::read(f, keep).expect("bvh");
         }
     });
-    let animal = DomainSource {
-        dir: data.join("dog-mann"),
-        skeleton: skeleton_file::builtin("dog-mann").expect("builtin"),
-        scale: 0.01,
-        windows: build::ANIMAL_WINDOWS,
-        kind: Kind::Animal,
-    };
-    let human = DomainSource {
-        dir: data.join("human-bandai"),
-        skeleton: skeleton_file::builtin("human-bandai").expect("builtin"),
-        scale: 0.01,
-        windows: build::HUMAN_WINDOWS,
-        kind: Kind::Human,
-    };
+    let (animal, human) = DomainSource::shared(&data).expect("builtin skeletons");
     let mut built = None;
     let build_s = median_s(|| {
         built = Some(build::build(&animal, &human, false, &|_, _, _| {}).expect("build"));

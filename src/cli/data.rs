@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
-use omg::data::build::{self, DomainSource, Kind};
+use omg::data::build::{self, DomainSource};
 use omg::data::detect;
 use omg::data::store;
 use omg::io::ExportOptions;
@@ -107,20 +107,16 @@ fn run_build(a: BuildArgs) -> anyhow::Result<()> {
         Some(p) => skeleton_file::load(p),
         None => skeleton_file::builtin(builtin),
     };
-    let animal = DomainSource {
-        dir: a.animal.clone(),
-        skeleton: load(&a.animal_skeleton, "dog-mann")?,
-        scale: a.scale,
-        windows: build::ANIMAL_WINDOWS,
-        kind: Kind::Animal,
-    };
-    let human = DomainSource {
-        dir: a.human.clone(),
-        skeleton: load(&a.human_skeleton, "human-bandai")?,
-        scale: a.scale,
-        windows: build::HUMAN_WINDOWS,
-        kind: Kind::Human,
-    };
+    let animal = DomainSource::animal(
+        a.animal.clone(),
+        load(&a.animal_skeleton, "dog-mann")?,
+        a.scale,
+    );
+    let human = DomainSource::human(
+        a.human.clone(),
+        load(&a.human_skeleton, "human-bandai")?,
+        a.scale,
+    );
     let tty = std::io::stderr().is_terminal();
     let progress = move |domain: &str, done: usize, total: usize| {
         if tty {

@@ -46,6 +46,40 @@ pub struct DomainSource {
     pub kind: Kind,
 }
 
+impl DomainSource {
+    /// Dog-rig captures in `dir` on `skeleton` (lengths × `scale`), with the default windows.
+    pub fn animal(dir: PathBuf, skeleton: SkeletonFile, scale: f64) -> DomainSource {
+        DomainSource {
+            dir,
+            skeleton,
+            scale,
+            windows: ANIMAL_WINDOWS,
+            kind: Kind::Animal,
+        }
+    }
+
+    /// Bandai-layout human captures in `dir` on `skeleton`, with the default windows.
+    pub fn human(dir: PathBuf, skeleton: SkeletonFile, scale: f64) -> DomainSource {
+        DomainSource {
+            dir,
+            skeleton,
+            scale,
+            windows: HUMAN_WINDOWS,
+            kind: Kind::Human,
+        }
+    }
+
+    /// The shared data's two folders (`dog-mann/`, `human-bandai/` under `data`) on the
+    /// built-in skeletons, in centimetres.
+    pub fn shared(data: &std::path::Path) -> Result<(DomainSource, DomainSource)> {
+        use crate::motion::skeleton_file::builtin;
+        Ok((
+            DomainSource::animal(data.join("dog-mann"), builtin("dog-mann")?, 0.01),
+            DomainSource::human(data.join("human-bandai"), builtin("human-bandai")?, 0.01),
+        ))
+    }
+}
+
 /// Default windows for dog captures: 6 s, a new one every 1.5 s.
 pub const ANIMAL_WINDOWS: WindowSpec = WindowSpec {
     length: 120,

@@ -3,7 +3,7 @@
 
 use std::sync::OnceLock;
 
-use omg::data::build::{self, DomainSource, Kind};
+use omg::data::build::{self, DomainSource};
 use omg::data::canonical::{self, lowest_contacts};
 use omg::data::store::{self, Dataset};
 use omg::io::bvh::{read, ReadOptions};
@@ -11,30 +11,12 @@ use omg::motion::{fk, skeleton_file};
 
 use super::util::{data_dir, omg, scratch, text};
 
-fn sources(data: &std::path::Path) -> (DomainSource, DomainSource) {
-    let animal = DomainSource {
-        dir: data.join("dog-mann"),
-        skeleton: skeleton_file::builtin("dog-mann").unwrap(),
-        scale: 0.01,
-        windows: build::ANIMAL_WINDOWS,
-        kind: Kind::Animal,
-    };
-    let human = DomainSource {
-        dir: data.join("human-bandai"),
-        skeleton: skeleton_file::builtin("human-bandai").unwrap(),
-        scale: 0.01,
-        windows: build::HUMAN_WINDOWS,
-        kind: Kind::Human,
-    };
-    (animal, human)
-}
-
 /// The dataset of the real captures, built once per test run.
 fn dataset() -> Option<&'static Dataset> {
     static CELL: OnceLock<Option<Dataset>> = OnceLock::new();
     CELL.get_or_init(|| {
         let data = data_dir()?;
-        let (a, h) = sources(&data);
+        let (a, h) = DomainSource::shared(&data).unwrap();
         Some(build::build(&a, &h, false, &|_, _, _| {}).unwrap().dataset)
     })
     .as_ref()
