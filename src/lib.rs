@@ -13,9 +13,11 @@
 pub mod data;
 pub mod error;
 pub mod io;
+pub mod model;
 pub mod motion;
 pub mod species;
 pub mod text;
+pub mod train;
 
 pub use error::{Error, Result};
 pub use motion::{Clip, Skeleton};

@@ -6,6 +6,7 @@ mod embed;
 mod inspect;
 mod skeleton;
 mod species;
+mod train;
 
 use std::path::PathBuf;
 
@@ -25,6 +26,8 @@ enum Command {
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
     Inspect(inspect::InspectArgs),
+    /// Train the model from a config file.
+    Train(train::TrainArgs),
     /// Print sentence embeddings of texts (the model's text space, 384-d).
     Embed(embed::EmbedArgs),
     /// List the species omg can animate (`--json` for tools).
@@ -107,5 +110,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Data(args) => data::run(args),
         Command::Species(args) => species::run(args),
         Command::Embed(args) => embed::run(args),
+        Command::Train(args) => train::run(args),
     }
 }

@@ -6,6 +6,7 @@ mod data;
 mod fixtures;
 mod golden;
 mod import;
+mod model;
 mod prompt;
 mod properties;
 mod real_data;

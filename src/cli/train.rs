@@ -1,0 +1,112 @@
+//! `omg train`: train the model from a config file (`pipelines/train-*.toml`).
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use clap::Args;
+
+use omg::train::{self, config::TrainConfig};
+
+/// Arguments of `omg train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Training config (a preset plus overrides), e.g. pipelines/train-default.toml.
+    #[arg(long)]
+    config: PathBuf,
+    /// Output folder of the checkpoint.
+    #[arg(long, default_value = "runs/train")]
+    out: PathBuf,
+    /// Override the number of steps.
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Continue from the checkpoint in this folder (bit for bit).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Override the seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Override the dataset folder.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Directory of the text model (default: $OMG_TEXT_MODEL, then where scripts/setup.sh put it).
+    #[arg(long)]
+    text_model: Option<PathBuf>,
+    /// Skip training: report the reconstruction error of the checkpoint in --out on the test split.
+    #[arg(long)]
+    evaluate_only: bool,
+}
+
+/// Runs `omg train`.
+pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+    let mut cfg = TrainConfig::load(&args.config)?;
+    if let Some(s) = args.steps {
+        cfg.steps = s;
+    }
+    if let Some(s) = args.seed {
+        cfg.seed = s;
+    }
+    if let Some(d) = args.data.clone() {
+        cfg.dataset = d;
+    }
+    if !args.evaluate_only {
+        train_run(&cfg, &args)?;
+    }
+    let dataset = omg::data::store::read(&cfg.dataset)?;
+    let net = train::evaluate::load_network(&cfg, &dataset, &args.out)?;
+    let mut report = serde_json::Map::new();
+    for domain in ["human", "animal"] {
+        let cm = train::evaluate::reconstruction_cm(&net, &dataset, domain, "test")?;
+        println!("{domain} autoencoder, test split: mean joint position error {cm:.2} cm");
+        report.insert(
+            format!("{domain}_reconstruction_cm"),
+            serde_json::json!((cm * 100.0).round() / 100.0),
+        );
+    }
+    omg::io::atomic::write_atomic(
+        &args.out.join("eval.json"),
+        &serde_json::to_vec_pretty(&report)?,
+    )?;
+    Ok(())
+}
+
+fn train_run(cfg: &TrainConfig, args: &TrainArgs) -> anyhow::Result<()> {
+    let tty = std::io::stderr().is_terminal();
+    let start = std::time::Instant::now();
+    let mut report = |line: &train::LogLine, total: usize| {
+        let t = &line.terms;
+        let f = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
+        let left = (total - line.step) as f64 / line.steps_per_s.max(1e-9);
+        let msg = format!(
+            "step {}/{} {:.2} steps/s eta {:.0} min | total {:.4} jrec h {:.4} a {:.4} trec h {:.4} a {:.4} clip h {:.3} a {:.3} cons {:.4} clip~ {:.3} ee {:.5}",
+            line.step, total, line.steps_per_s, left / 60.0, f("total"), f("jrec_h"), f("jrec_a"), f("trec_h"), f("trec_a"),
+            f("clip_h"), f("clip_a"), f("cons"), f("clip_swap"), f("ee"),
+        );
+        if tty {
+            eprint!("\r{msg}");
+        } else {
+            eprintln!("{msg}");
+        }
+    };
+    let summary = train::run(
+        cfg,
+        &args.out,
+        args.resume.as_deref(),
+        args.text_model.as_deref(),
+        &mut report,
+    )?;
+    if tty {
+        eprintln!();
+    }
+    println!(
+        "{} after {} steps in {:.1} min; checkpoint in {}",
+        if summary.interrupted {
+            "stopped"
+        } else {
+            "done"
+        },
+        summary.steps,
+        start.elapsed().as_secs_f64() / 60.0,
+        args.out.display()
+    );
+    Ok(())
+}

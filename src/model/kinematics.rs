@@ -1,0 +1,66 @@
+//! Differentiable forward kinematics on tensors, for the end-effector velocity loss.
+//!
+//! Motion features are `(n, J+1, 6)` (denormalised: 6D local rotations, then the root position
+//! slot); offsets `(J, 3)` metres. 6D → matrix by Gram–Schmidt on the two columns.
+
+use candle_core::{Result, Tensor, D};
+
+/// Unit vectors along the last dimension.
+fn normalise(v: &Tensor) -> Result<Tensor> {
+    v.broadcast_div(&(v.sqr()?.sum_keepdim(D::Minus1)? + 1e-8)?.sqrt()?)
+}
+
+/// Cross product along the last dimension (size 3).
+fn cross(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    let c = |t: &Tensor, i: usize| t.narrow(D::Minus1, i, 1);
+    let (a0, a1, a2) = (c(a, 0)?, c(a, 1)?, c(a, 2)?);
+    let (b0, b1, b2) = (c(b, 0)?, c(b, 1)?, c(b, 2)?);
+    Tensor::cat(
+        &[
+            ((&a1 * &b2)? - (&a2 * &b1)?)?,
+            ((&a2 * &b0)? - (&a0 * &b2)?)?,
+            ((&a0 * &b1)? - (&a1 * &b0)?)?,
+        ],
+        D::Minus1,
+    )
+}
+
+/// Rotation matrices `(…, 3, 3)` of 6D vectors `(…, 6)`: columns x, y, z.
+pub fn sixd_to_matrix(v: &Tensor) -> Result<Tensor> {
+    let x = normalise(&v.narrow(D::Minus1, 0, 3)?)?;
+    let z = normalise(&cross(&x, &v.narrow(D::Minus1, 3, 3)?)?)?;
+    let y = cross(&z, &x)?;
+    Tensor::stack(&[&x, &y, &z], D::Minus1)
+}
+
+/// World joint positions `(n, J, 3)` of features `(n, J+1, 6)` on a skeleton with `parents`
+/// (parents first) and `offsets` `(J, 3)`.
+pub fn positions(features: &Tensor, parents: &[Option<usize>], offsets: &Tensor) -> Result<Tensor> {
+    let (n, slots, _) = features.dims3()?;
+    let j = slots - 1;
+    let rot = sixd_to_matrix(&features.narrow(1, 0, j)?)?; // (n, J, 3, 3)
+    let root = features
+        .narrow(1, j, 1)?
+        .narrow(2, 0, 3)?
+        .reshape((n, 3, 1))?;
+    let mut world: Vec<Tensor> = Vec::with_capacity(j);
+    let mut pos: Vec<Tensor> = Vec::with_capacity(j);
+    for (i, parent) in parents.iter().enumerate() {
+        let local = rot.narrow(1, i, 1)?.squeeze(1)?;
+        match parent {
+            None => {
+                world.push(local);
+                pos.push(root.clone());
+            }
+            Some(p) => {
+                let off = offsets
+                    .narrow(0, i, 1)?
+                    .reshape((1, 3, 1))?
+                    .broadcast_as((n, 3, 1))?;
+                pos.push((&pos[*p] + world[*p].matmul(&off.contiguous()?)?)?);
+                world.push(world[*p].matmul(&local)?);
+            }
+        }
+    }
+    Tensor::stack(&pos, 1)?.squeeze(3)
+}

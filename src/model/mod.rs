@@ -1,0 +1,107 @@
+//! The OmniMotionGPT network in candle (paper §3.1–3.2): two joint-aware motion autoencoders
+//! (human, animal), latent heads E_t into the text space, text decoders D_t, and the losses.
+//!
+//! - [`layers`]: layer norm, attention and transformer blocks from ops that backpropagate.
+//! - [`autoencoder`]: the motion autoencoder with primal-joint pooling.
+//! - [`text_decoder`]: D_t, teacher-forced and autoregressive.
+//! - [`kinematics`]: differentiable FK for the end-effector loss.
+//! - [`network`]: the whole model and its training losses (Eq. 1–6).
+
+pub mod autoencoder;
+pub mod kinematics;
+pub mod layers;
+pub mod network;
+pub mod text_decoder;
+
+use serde::{Deserialize, Serialize};
+
+/// Widths and depths of the network, and the loss weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Width of the joint tokens (paper: 16).
+    pub joint_dim: usize,
+    /// Width of the temporal transformer (paper: 256).
+    pub temporal_dim: usize,
+    /// Width of a primal slot of the latent, f_z (paper: 16).
+    pub latent_dim: usize,
+    /// Layers of each autoencoder transformer (paper: 2).
+    pub layers: usize,
+    /// Heads of the joint transformers.
+    pub joint_heads: usize,
+    /// Heads of the temporal transformers.
+    pub temporal_heads: usize,
+    /// Width of D_t (paper: 256).
+    pub decoder_dim: usize,
+    /// Heads of D_t.
+    pub decoder_heads: usize,
+    /// Layers of D_t (paper: 4).
+    pub decoder_layers: usize,
+    /// Longest clip in frames (paper: 196).
+    pub max_frames: usize,
+    /// Latent head E_t: `"linear"` (the paper's choice) or `"mlp"` (ablation B).
+    pub latent_head: String,
+    /// λ1: text similarity of each autoencoder's latent.
+    pub lambda_clip: f64,
+    /// λ2: reconstruction through D_t.
+    pub lambda_trec: f64,
+    /// λ3: latent consistency of the translated animal.
+    pub lambda_cons: f64,
+    /// λ4: text similarity of the human latent to the subject-swapped caption.
+    pub lambda_clip_swap: f64,
+    /// λ5: end-effector velocities, human vs translated animal, normalised by body height.
+    pub lambda_ee: f64,
+}
+
+impl ModelConfig {
+    /// The paper's widths (§5, Implementation details) and loss weights (1, 1, 0.1, 1, 100).
+    pub fn paper() -> ModelConfig {
+        ModelConfig {
+            joint_dim: 16,
+            temporal_dim: 256,
+            latent_dim: 16,
+            layers: 2,
+            joint_heads: 4,
+            temporal_heads: 8,
+            decoder_dim: 256,
+            decoder_heads: 8,
+            decoder_layers: 4,
+            max_frames: 196,
+            latent_head: "linear".into(),
+            lambda_clip: 1.0,
+            lambda_trec: 1.0,
+            lambda_cons: 0.1,
+            lambda_clip_swap: 1.0,
+            lambda_ee: 100.0,
+        }
+    }
+
+    /// Sized to train the shipped checkpoint on a 2-core CPU.
+    pub fn default_cpu() -> ModelConfig {
+        ModelConfig {
+            layers: 1,
+            temporal_dim: 96,
+            temporal_heads: 4,
+            decoder_dim: 96,
+            decoder_heads: 4,
+            decoder_layers: 2,
+            ..ModelConfig::paper()
+        }
+    }
+
+    /// Tiny, for smoke tests.
+    pub fn smoke() -> ModelConfig {
+        ModelConfig {
+            joint_dim: 8,
+            temporal_dim: 32,
+            latent_dim: 8,
+            layers: 1,
+            joint_heads: 2,
+            temporal_heads: 2,
+            decoder_dim: 32,
+            decoder_heads: 2,
+            decoder_layers: 1,
+            ..ModelConfig::paper()
+        }
+    }
+}

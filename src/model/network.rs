@@ -1,0 +1,259 @@
+//! The whole model and its training objective (paper Eq. 1–6).
+//!
+//! `L = L_ae(human) + L_ae(animal) + L_cross`, with `L_ae = L_jrec + λ1·L_CLIP + λ2·L_trec` and
+//! `L_cross = λ3·L_cons + λ4·L_CLIP(swapped) + λ5·L_ee`. Unlike the authors' code, every
+//! reconstruction and velocity term is masked, end-effector velocities are divided by body height,
+//! and the weights multiply their terms.
+
+use candle_core::{Module, Result, Tensor, D};
+use candle_nn::{linear, Linear, VarBuilder};
+
+use super::autoencoder::{MotionAutoencoder, POOL};
+use super::kinematics;
+use super::text_decoder::TextDecoder;
+use super::ModelConfig;
+
+/// Width of the text space.
+pub const TEXT_DIM: usize = 384;
+
+/// The latent head E_t: a linear map of the latent's mean over its valid frames
+/// `(batch, L, 7, f_z)` → `(batch, 384)`. Averaging is linear, so this is a linear head on the
+/// flattened latent (the paper's choice) that works for any clip length instead of a fixed 49.
+pub enum LatentHead {
+    /// One linear map (the paper's choice).
+    Linear(Linear),
+    /// Linear → GELU → linear (ablation B).
+    Mlp(Linear, Linear),
+}
+
+impl LatentHead {
+    fn new(cfg: &ModelConfig, vb: VarBuilder) -> Result<LatentHead> {
+        let input = 7 * cfg.latent_dim;
+        Ok(match cfg.latent_head.as_str() {
+            "mlp" => LatentHead::Mlp(
+                linear(input, 512, vb.pp("fc1"))?,
+                linear(512, TEXT_DIM, vb.pp("fc2"))?,
+            ),
+            _ => LatentHead::Linear(linear(input, TEXT_DIM, vb.pp("fc"))?),
+        })
+    }
+
+    /// Text-space vector of latent `z` with latent mask `mask` `(batch, L)`.
+    pub fn forward(&self, z: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let (b, l, k, f) = z.dims4()?;
+        let summed = z.broadcast_mul(&mask.reshape((b, l, 1, 1))?)?.sum(1)?;
+        let count = mask
+            .sum_keepdim(1)?
+            .clamp(1.0, f64::MAX)?
+            .reshape((b, 1, 1))?;
+        let flat = summed.broadcast_div(&count)?.reshape((b, k * f))?;
+        match self {
+            LatentHead::Linear(l) => l.forward(&flat),
+            LatentHead::Mlp(a, b2) => b2.forward(&a.forward(&flat)?.gelu_erf()?),
+        }
+    }
+}
+
+/// One domain's autoencoder, head and text decoder.
+pub struct Domain {
+    /// The motion autoencoder.
+    pub ae: MotionAutoencoder,
+    /// E_t.
+    pub head: LatentHead,
+    /// D_t of this domain.
+    pub text: TextDecoder,
+}
+
+impl Domain {
+    fn new(joints: usize, primal: [usize; 7], cfg: &ModelConfig, vb: VarBuilder) -> Result<Domain> {
+        Ok(Domain {
+            ae: MotionAutoencoder::new(joints, primal, cfg, vb.pp("ae"))?,
+            head: LatentHead::new(cfg, vb.pp("head"))?,
+            text: TextDecoder::new(cfg, TEXT_DIM, vb.pp("text"))?,
+        })
+    }
+}
+
+/// The two domains.
+pub struct Network {
+    /// Model widths and loss weights.
+    pub cfg: ModelConfig,
+    /// Human autoencoder, head and D_t.
+    pub human: Domain,
+    /// Animal autoencoder, head and D_t.
+    pub animal: Domain,
+}
+
+impl Network {
+    /// A network for a human skeleton with `human_joints` joints and an animal one with
+    /// `animal_joints`, with their primal joints.
+    pub fn new(
+        cfg: &ModelConfig,
+        human: (usize, [usize; 7]),
+        animal: (usize, [usize; 7]),
+        vb: VarBuilder,
+    ) -> Result<Network> {
+        Ok(Network {
+            cfg: cfg.clone(),
+            human: Domain::new(human.0, human.1, cfg, vb.pp("human"))?,
+            animal: Domain::new(animal.0, animal.1, cfg, vb.pp("animal"))?,
+        })
+    }
+
+    /// Latent frames of the longest clip.
+    pub fn max_latent(&self) -> usize {
+        self.cfg.max_frames / POOL
+    }
+}
+
+/// One domain's part of a batch.
+pub struct DomainBatch {
+    /// Normalised features `(batch, frames, J+1, 6)`, frames a multiple of 4.
+    pub x: Tensor,
+    /// Frame mask `(batch, frames)`, 1 valid.
+    pub mask: Tensor,
+    /// Skeleton offsets `(batch, J+1, 3)` (root slot zero), metres.
+    pub offsets: Tensor,
+    /// Caption embeddings `(batch, 384)`.
+    pub text: Tensor,
+}
+
+/// What the end-effector loss needs of a skeleton: FK inputs and body height.
+pub struct Kinematic {
+    /// Parent of each joint.
+    pub parents: Vec<Option<usize>>,
+    /// Offsets `(J, 3)`, metres.
+    pub offsets: Tensor,
+    /// End effectors, in the paired order.
+    pub end_effectors: Tensor,
+    /// Standing height used to make velocities scale free, metres.
+    pub height: f64,
+    /// Feature mean `(J+1, 6)` and standard deviation, to denormalise.
+    pub mean: Tensor,
+    /// Standard deviation `(J+1, 6)`.
+    pub std: Tensor,
+}
+
+/// A training batch: human and animal windows, subject-swapped human captions and the species
+/// the human motion is translated to.
+pub struct Batch {
+    /// Human windows.
+    pub human: DomainBatch,
+    /// Animal windows.
+    pub animal: DomainBatch,
+    /// Embeddings of the human captions with the subject swapped to `species` `(batch, 384)`.
+    pub swapped_text: Tensor,
+    /// Offsets of the species `(batch, J_a+1, 3)`.
+    pub species_offsets: Tensor,
+    /// FK of the human skeleton.
+    pub human_fk: Kinematic,
+    /// FK of the species skeleton.
+    pub species_fk: Kinematic,
+}
+
+/// Every loss term of one step.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Terms {
+    /// Human reconstruction.
+    pub jrec_h: f32,
+    /// Human latent ↔ caption.
+    pub clip_h: f32,
+    /// Human reconstruction through D_t.
+    pub trec_h: f32,
+    /// Animal reconstruction.
+    pub jrec_a: f32,
+    /// Animal latent ↔ caption.
+    pub clip_a: f32,
+    /// Animal reconstruction through D_t.
+    pub trec_a: f32,
+    /// Latent consistency of the translated animal.
+    pub cons: f32,
+    /// Human latent ↔ subject-swapped caption (animal head).
+    pub clip_swap: f32,
+    /// End-effector velocities, human vs translated animal.
+    pub ee: f32,
+    /// The weighted sum.
+    pub total: f32,
+}
+
+/// Mean squared error over valid frames: `a`, `b` `(batch, frames, …)`, `mask` `(batch, frames)`.
+pub fn masked_mse(a: &Tensor, b: &Tensor, mask: &Tensor) -> Result<Tensor> {
+    let dims = a.dims();
+    let per_frame: usize = dims[2..].iter().product();
+    let sq = (a - b)?
+        .sqr()?
+        .reshape((dims[0], dims[1], per_frame))?
+        .sum(D::Minus1)?;
+    let total = (sq * mask)?.sum_all()?;
+    let count = (mask.sum_all()? * per_frame as f64)?.clamp(1.0, f64::MAX)?;
+    total / count
+}
+
+/// `1 − cos` averaged over the batch: `(batch, 384)` each.
+pub fn cosine_loss(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    let dot = (a * b)?.sum(D::Minus1)?;
+    let na = (a.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
+    let nb = (b.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
+    (1.0 - (dot / (na * nb)?)?)?.mean_all()
+}
+
+/// End-effector velocities per frame, divided by body height: `(batch, frames − 1, E, 3)`.
+fn ee_velocity(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let (b, t, s, f) = x.dims4()?;
+    let denorm = x.broadcast_mul(&k.std)?.broadcast_add(&k.mean)?;
+    let pos = kinematics::positions(&denorm.reshape((b * t, s, f))?, &k.parents, &k.offsets)?;
+    let e = k.end_effectors.dim(0)?;
+    let ee = pos
+        .index_select(&k.end_effectors, 1)?
+        .reshape((b, t, e, 3))?;
+    let v = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
+    v / k.height
+}
+
+impl Network {
+    /// The training objective on `batch`: the total (for backprop) and every term.
+    pub fn losses(&self, batch: &Batch) -> Result<(Tensor, Terms)> {
+        let cfg = &self.cfg;
+        let mut terms = Terms::default();
+        let ae = |d: &Domain, b: &DomainBatch| -> Result<(Tensor, Tensor, Tensor, [f32; 3])> {
+            let c = d.ae.encode_offsets(&b.offsets)?;
+            let (z, lm) = d.ae.encode(&b.x, &c, &b.mask)?;
+            let rec = d.ae.decode(&z, &c, &b.mask)?;
+            let jrec = masked_mse(&rec, &b.x, &b.mask)?;
+            let clip = cosine_loss(&d.head.forward(&z, &lm)?, &b.text)?;
+            let zt = d.text.forward(&b.text, &z, &lm)?;
+            let trec = masked_mse(&d.ae.decode(&zt, &c, &b.mask)?, &b.x, &b.mask)?;
+            let total =
+                ((&jrec + (clip.clone() * cfg.lambda_clip)?)? + (trec.clone() * cfg.lambda_trec)?)?;
+            let parts = [jrec.to_scalar()?, clip.to_scalar()?, trec.to_scalar()?];
+            Ok((total, z, lm, parts))
+        };
+        let (lh, zh, lmh, ph) = ae(&self.human, &batch.human)?;
+        let (la, _, _, pa) = ae(&self.animal, &batch.animal)?;
+        [terms.jrec_h, terms.clip_h, terms.trec_h] = ph;
+        [terms.jrec_a, terms.clip_a, terms.trec_a] = pa;
+        // Cross domain: the human latent, translated by the animal D_t under the swapped caption,
+        // decoded on the species' offsets.
+        let a = &self.animal;
+        let cs = a.ae.encode_offsets(&batch.species_offsets)?;
+        let z_fake = a.text.forward(&batch.swapped_text, &zh, &lmh)?;
+        let fake = a.ae.decode(&z_fake, &cs, &batch.human.mask)?;
+        let (z_back, _) = a.ae.encode(&fake, &cs, &batch.human.mask)?;
+        let cons = masked_mse(&z_back, &zh, &lmh)?;
+        let clip_swap = cosine_loss(&a.head.forward(&zh, &lmh)?, &batch.swapped_text)?;
+        let vh = ee_velocity(&batch.human.x, &batch.human_fk)?.detach();
+        let va = ee_velocity(&fake, &batch.species_fk)?;
+        let t = batch.human.mask.dim(1)?;
+        let vmask =
+            (batch.human.mask.narrow(1, 1, t - 1)? * batch.human.mask.narrow(1, 0, t - 1)?)?;
+        let ee = masked_mse(&va, &vh, &vmask)?;
+        terms.cons = cons.to_scalar()?;
+        terms.clip_swap = clip_swap.to_scalar()?;
+        terms.ee = ee.to_scalar()?;
+        let cross = (((cons * cfg.lambda_cons)? + (clip_swap * cfg.lambda_clip_swap)?)?
+            + (ee * cfg.lambda_ee)?)?;
+        let total = ((lh + la)? + cross)?;
+        terms.total = total.to_scalar()?;
+        Ok((total, terms))
+    }
+}

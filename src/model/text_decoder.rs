@@ -1,0 +1,76 @@
+//! The text decoder D_t (paper §3.1–3.2): a causal transformer whose first token is the text
+//! embedding and whose next tokens are latent frames. Output k predicts latent frame k from the
+//! text and frames `0..k` of the input latent. Trained with teacher forcing; at inference it maps a
+//! human latent to an animal latent in one pass, or rolls out autoregressively from text alone.
+
+use candle_core::{Module, Result, Tensor};
+use candle_nn::{linear, Linear, VarBuilder};
+
+use super::layers::{causal_bias, padding_bias, positions, Transformer};
+use super::ModelConfig;
+
+/// D_t for one target domain.
+pub struct TextDecoder {
+    text_in: Linear,
+    z_in: Linear,
+    tf: Transformer,
+    out: Linear,
+    dim: usize,
+    frame: usize,
+}
+
+impl TextDecoder {
+    /// A decoder for latents of 7 × `cfg.latent_dim` per frame and text embeddings of `text_dim`.
+    pub fn new(cfg: &ModelConfig, text_dim: usize, vb: VarBuilder) -> Result<TextDecoder> {
+        let frame = 7 * cfg.latent_dim;
+        let d = cfg.decoder_dim;
+        Ok(TextDecoder {
+            text_in: linear(text_dim, d, vb.pp("text_in"))?,
+            z_in: linear(frame, d, vb.pp("z_in"))?,
+            tf: Transformer::new(d, cfg.decoder_heads, cfg.decoder_layers, vb.pp("tf"))?,
+            out: linear(d, frame, vb.pp("out"))?,
+            dim: d,
+            frame,
+        })
+    }
+
+    /// Teacher-forced pass: `text` `(batch, text_dim)`, `z` `(batch, L, 7, f_z)`, `mask`
+    /// `(batch, L)` → predicted latent `(batch, L, 7, f_z)`.
+    pub fn forward(&self, text: &Tensor, z: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let (b, l, k, f) = z.dims4()?;
+        let t = self.text_in.forward(text)?.unsqueeze(1)?;
+        let prev = z
+            .narrow(1, 0, l - 1)?
+            .contiguous()?
+            .reshape((b, l - 1, k * f))?;
+        let tokens = Tensor::cat(&[&t, &self.z_in.forward(&prev)?], 1)?;
+        let out = self.run(&tokens, Some(mask))?;
+        out.reshape((b, l, k, f))
+    }
+
+    fn run(&self, tokens: &Tensor, mask: Option<&Tensor>) -> Result<Tensor> {
+        let (_, n, _) = tokens.dims3()?;
+        let dev = tokens.device();
+        let x = tokens.broadcast_add(&positions(n, self.dim, dev)?)?;
+        let mut bias = causal_bias(n, dev)?.unsqueeze(0)?.unsqueeze(0)?;
+        if let Some(m) = mask {
+            bias = bias.broadcast_add(&padding_bias(m)?)?;
+        }
+        self.out.forward(&self.tf.forward(&x, Some(&bias))?)
+    }
+
+    /// Autoregressive rollout of `frames` latent frames from `text` `(batch, text_dim)` alone:
+    /// `(batch, frames, 7, f_z)`.
+    pub fn rollout(&self, text: &Tensor, frames: usize) -> Result<Tensor> {
+        let b = text.dim(0)?;
+        let mut tokens = self.text_in.forward(text)?.unsqueeze(1)?;
+        let mut outs = Vec::with_capacity(frames);
+        for _ in 0..frames {
+            let n = tokens.dim(1)?;
+            let next = self.run(&tokens, None)?.narrow(1, n - 1, 1)?;
+            tokens = Tensor::cat(&[&tokens, &self.z_in.forward(&next.contiguous()?)?], 1)?;
+            outs.push(next);
+        }
+        Tensor::cat(&outs, 1)?.reshape((b, frames, 7, self.frame / 7))
+    }
+}

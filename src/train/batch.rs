@@ -1,0 +1,195 @@
+//! Training data in memory: every window's normalised features, its caption embeddings and, for
+//! human windows, the embeddings of its captions with the subject swapped to each species; and the
+//! seeded sampling of batches.
+
+use candle_core::{Device, Result, Tensor};
+
+use crate::data::canonical;
+use crate::data::features::pack_frame;
+use crate::data::store::Dataset;
+use crate::error::{Error, Result as OmgResult};
+use crate::model::network::{DomainBatch, Kinematic};
+use crate::motion::Skeleton;
+
+/// A small deterministic generator (SplitMix64).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// A number in `0..n`.
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n.max(1) as u64) as usize
+    }
+}
+
+/// One domain's training windows.
+pub struct Windows {
+    /// Normalised features per window, `len × (J+1) × 6` floats.
+    pub features: Vec<Vec<f32>>,
+    /// Frames per window.
+    pub lengths: Vec<usize>,
+    /// Caption embedding rows per window (into `texts`).
+    pub captions: Vec<Vec<usize>>,
+    /// Slots per frame (J+1).
+    pub slots: usize,
+    /// Offsets `(J+1) × 3` (root slots zero), metres.
+    pub offsets: Vec<f32>,
+}
+
+/// The windows of `split` in `domain` of `dataset`, normalised with the dataset's statistics;
+/// captions are registered in `texts` (index = embedding row).
+pub fn windows(
+    dataset: &Dataset,
+    domain: &str,
+    split: &str,
+    texts: &mut Vec<String>,
+) -> OmgResult<Windows> {
+    let index = dataset.index.domains.get(domain).ok_or_else(|| {
+        Error::Argument(format!(
+            "the dataset has no '{domain}' domain (rebuild it with `omg data build`)"
+        ))
+    })?;
+    let d = &dataset.domains[domain];
+    let skeleton = &d.skeleton.skeleton;
+    let slots = skeleton.len() + 1;
+    let (mut features, mut lengths, mut captions) = (Vec::new(), Vec::new(), Vec::new());
+    for w in &index.windows {
+        if index.clips[w.clip].split != split {
+            continue;
+        }
+        let clip = canonical::window(skeleton, &d.clips[w.clip], w.start, w.len)?;
+        let mut f = Vec::with_capacity(w.len * slots * 6);
+        for frame in 0..clip.frames() {
+            for (s, slot) in pack_frame(&clip, frame).iter().enumerate() {
+                for i in 0..6 {
+                    f.push(((slot[i] - d.mean[s][i] as f64) / d.std[s][i] as f64) as f32);
+                }
+            }
+        }
+        features.push(f);
+        lengths.push(w.len);
+        captions.push(
+            w.captions
+                .iter()
+                .map(|c| {
+                    texts.push(c.clone());
+                    texts.len() - 1
+                })
+                .collect(),
+        );
+    }
+    Ok(Windows {
+        features,
+        lengths,
+        captions,
+        slots,
+        offsets: offsets_of(skeleton),
+    })
+}
+
+/// Offsets of every joint `(J+1) × 3` with the root joint and root slot zero.
+pub fn offsets_of(skeleton: &Skeleton) -> Vec<f32> {
+    let mut out = vec![0f32; (skeleton.len() + 1) * 3];
+    for (j, joint) in skeleton.joints().iter().enumerate().skip(1) {
+        for i in 0..3 {
+            out[j * 3 + i] = joint.offset[i] as f32;
+        }
+    }
+    out
+}
+
+/// Picks `n` windows, takes a random span of at most `crop` frames of each, pads them to the
+/// longest (rounded up to a multiple of 4) and returns the batch with caption rows
+/// `(window, caption)`.
+pub fn sample(
+    w: &Windows,
+    n: usize,
+    crop: usize,
+    rng: &mut Rng,
+    embeddings: &Tensor,
+    device: &Device,
+) -> Result<(DomainBatch, Vec<(usize, usize)>)> {
+    let picks: Vec<usize> = (0..n).map(|_| rng.below(w.features.len())).collect();
+    let caps: Vec<(usize, usize)> = picks
+        .iter()
+        .map(|&i| (i, rng.below(w.captions[i].len())))
+        .collect();
+    let spans: Vec<(usize, usize)> = picks
+        .iter()
+        .map(|&i| {
+            let len = w.lengths[i].min(crop);
+            (rng.below(w.lengths[i] - len + 1), len)
+        })
+        .collect();
+    let t = spans.iter().map(|s| s.1).max().unwrap_or(4).div_ceil(4) * 4;
+    let stride = w.slots * 6;
+    let mut x = vec![0f32; n * t * stride];
+    let mut mask = vec![0f32; n * t];
+    for (b, (&i, &(start, len))) in picks.iter().zip(&spans).enumerate() {
+        x[b * t * stride..(b * t + len) * stride]
+            .copy_from_slice(&w.features[i][start * stride..(start + len) * stride]);
+        mask[b * t..b * t + len].iter_mut().for_each(|m| *m = 1.0);
+    }
+    let rows: Vec<u32> = caps.iter().map(|&(i, c)| w.captions[i][c] as u32).collect();
+    let text = embeddings.index_select(&Tensor::from_vec(rows, n, device)?, 0)?;
+    let offsets =
+        Tensor::from_vec(w.offsets.clone(), (1, w.slots, 3), device)?.repeat((n, 1, 1))?;
+    Ok((
+        DomainBatch {
+            x: Tensor::from_vec(x, (n, t, w.slots, 6), device)?,
+            mask: Tensor::from_vec(mask, (n, t), device)?,
+            offsets,
+            text,
+        },
+        caps,
+    ))
+}
+
+/// The FK description of `skeleton` with feature statistics `mean`/`std` `(J+1) × 6`.
+pub fn kinematic(
+    skeleton: &Skeleton,
+    mean: &[[f32; 6]],
+    std: &[[f32; 6]],
+    device: &Device,
+) -> OmgResult<Kinematic> {
+    let roles = skeleton.roles().ok_or_else(|| Error::Skeleton {
+        skeleton: skeleton.name().to_string(),
+        message: "training needs roles (primal joints, end effectors)".into(),
+    })?;
+    let j = skeleton.len();
+    let offsets: Vec<f32> = skeleton
+        .joints()
+        .iter()
+        .flat_map(|jt| jt.offset.as_vec3().to_array())
+        .collect();
+    let rest = skeleton.rest_positions();
+    let floor = canonical::lowest_contacts(
+        skeleton,
+        &crate::motion::Clip::rest(skeleton, 20.0, 1, skeleton.joints()[0].offset)?,
+    )[0];
+    let height = rest[roles.primal[3].0].y - floor;
+    let ee: Vec<u32> = roles.end_effectors.iter().map(|e| e.0 as u32).collect();
+    let flat = |v: &[[f32; 6]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+    let err = |e: candle_core::Error| Error::Argument(format!("kinematic tensors: {e}"));
+    Ok(Kinematic {
+        parents: skeleton
+            .joints()
+            .iter()
+            .map(|jt| jt.parent.map(|p| p.0))
+            .collect(),
+        offsets: Tensor::from_vec(offsets, (j, 3), device).map_err(err)?,
+        end_effectors: Tensor::from_vec(ee.clone(), ee.len(), device).map_err(err)?,
+        height,
+        mean: Tensor::from_vec(flat(mean), (j + 1, 6), device).map_err(err)?,
+        std: Tensor::from_vec(flat(std), (j + 1, 6), device).map_err(err)?,
+    })
+}

@@ -1,0 +1,317 @@
+//! `omg train`: a plain training loop with explicit seeds (no trainer framework).
+//!
+//! Seeded initialisation (candle's CPU generator cannot be seeded), seeded batch sampling, Adam with
+//! saved moments, an EMA of the weights (the exported checkpoint), a JSONL log, an SVG loss plot,
+//! checkpoints every N steps and on Ctrl-C, and `--resume` that continues bit for bit.
+
+pub mod adam;
+pub mod batch;
+pub mod checkpoint;
+pub mod config;
+pub mod evaluate;
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{VarBuilder, VarMap};
+
+use crate::data::store::{self, Dataset};
+use crate::error::{Error, Result};
+use crate::model::network::{Batch, Network, Terms};
+use crate::species;
+use crate::text::cache::{self as text_cache, CachedEncoder};
+use crate::text::encoder::{self, TextEncoder};
+use crate::text::prompt;
+
+use adam::{Adam, AdamConfig};
+use batch::{kinematic, offsets_of, sample, windows, Rng, Windows};
+use config::TrainConfig;
+
+/// Converts a candle error into omg's.
+pub(crate) fn ce(e: candle_core::Error) -> Error {
+    Error::Argument(format!("tensor error: {e}"))
+}
+
+/// Everything a run holds in memory besides the weights.
+pub struct Prepared {
+    /// The dataset.
+    pub dataset: Dataset,
+    /// Human training windows.
+    pub human: Windows,
+    /// Animal training windows.
+    pub animal: Windows,
+    /// Embeddings of every text `(texts, 384)`.
+    pub embeddings: Tensor,
+    /// Row of the swapped version of each human caption row, per species.
+    pub swapped: HashMap<usize, Vec<usize>>,
+    /// Species skeletons with their FK descriptions and offsets.
+    pub species: Vec<(String, crate::model::network::Kinematic, Vec<f32>)>,
+}
+
+/// Loads the dataset and embeds every caption and subject-swapped caption (through the cache).
+pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared> {
+    if !cfg.dataset.join("index.json").is_file() {
+        return Err(Error::invalid(
+            &cfg.dataset,
+            "no dataset here (build one with `omg data build --animal DIR --human DIR --out DIR`)",
+        ));
+    }
+    let dataset = store::read(&cfg.dataset)?;
+    let animal_skel = dataset
+        .domains
+        .get("animal")
+        .map(|d| d.skeleton.skeleton.name().to_string());
+    let registry = species::builtin()?;
+    let mut species_kin = Vec::new();
+    let dev = Device::Cpu;
+    for s in &registry {
+        if Some(&s.skeleton) != animal_skel.as_ref() {
+            return Err(Error::invalid(
+                &cfg.dataset,
+                format!(
+                    "the dataset's animal skeleton is {:?} but species '{}' uses '{}'; build the dataset on '{}'",
+                    animal_skel, s.name, s.skeleton, s.skeleton
+                ),
+            ));
+        }
+        let skel = s.skeleton()?;
+        let d = &dataset.domains["animal"];
+        species_kin.push((
+            s.name.clone(),
+            kinematic(&skel, &d.mean, &d.std, &dev)?,
+            offsets_of(&skel),
+        ));
+    }
+    let mut texts = Vec::new();
+    let human = windows(&dataset, "human", "train", &mut texts)?;
+    let animal = windows(&dataset, "animal", "train", &mut texts)?;
+    let mut swapped = HashMap::new();
+    for caps in &human.captions {
+        for &row in caps {
+            let original = texts[row].clone();
+            let rows = registry
+                .iter()
+                .map(|s| {
+                    texts.push(prompt::to_animal(&original, &s.name, &registry));
+                    texts.len() - 1
+                })
+                .collect();
+            swapped.insert(row, rows);
+        }
+    }
+    let model = TextEncoder::load(&encoder::locate(text_model)?)?;
+    let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
+    let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
+    let vectors = cached.embed(&refs)?;
+    let flat: Vec<f32> = vectors.into_iter().flatten().collect();
+    let embeddings = Tensor::from_vec(flat, (texts.len(), encoder::DIM), &dev).map_err(ce)?;
+    Ok(Prepared {
+        dataset,
+        human,
+        animal,
+        embeddings,
+        swapped,
+        species: species_kin,
+    })
+}
+
+/// The network on a fresh variable map, initialised from `seed`: weight matrices uniform in
+/// ±1/√fan_in, biases zero, norm scales one.
+pub fn build_network(cfg: &TrainConfig, dataset: &Dataset) -> Result<(VarMap, Network)> {
+    let varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let shape = |d: &str| -> Result<(usize, [usize; 7])> {
+        let s = &dataset.domains[d].skeleton.skeleton;
+        let roles = s.roles().ok_or_else(|| Error::Skeleton {
+            skeleton: s.name().to_string(),
+            message: "training needs primal joints".into(),
+        })?;
+        Ok((s.len(), roles.primal.map(|j| j.0)))
+    };
+    let net = Network::new(&cfg.model, shape("human")?, shape("animal")?, vb).map_err(ce)?;
+    let mut rng = Rng(cfg.seed);
+    for (name, var) in sorted_vars(&varmap) {
+        let dims = var.dims().to_vec();
+        let n: usize = dims.iter().product();
+        let values: Vec<f32> = if name.ends_with("bias") {
+            vec![0.0; n]
+        } else if dims.len() == 1 {
+            vec![1.0; n]
+        } else {
+            let bound = 1.0 / (dims[dims.len() - 1] as f64).sqrt();
+            (0..n)
+                .map(|_| ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * bound)
+                .map(|v| v as f32)
+                .collect()
+        };
+        var.set(&Tensor::from_vec(values, dims, &Device::Cpu).map_err(ce)?)
+            .map_err(ce)?;
+    }
+    Ok((varmap, net))
+}
+
+/// Variables by name, sorted.
+pub fn sorted_vars(varmap: &VarMap) -> Vec<(String, Var)> {
+    let data = varmap.data().lock().expect("var map lock");
+    let mut v: Vec<(String, Var)> = data.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// One logged step.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct LogLine {
+    /// Step number (1-based).
+    pub step: usize,
+    /// Steps per second over the last interval.
+    pub steps_per_s: f64,
+    /// Loss terms.
+    pub terms: serde_json::Value,
+}
+
+/// Builds one batch: human and animal windows, a random species for the cross terms.
+fn next_batch(p: &Prepared, cfg: &TrainConfig, rng: &mut Rng) -> Result<Batch> {
+    let dev = Device::Cpu;
+    let (human, caps) = sample(
+        &p.human,
+        cfg.batch,
+        cfg.crop_frames,
+        rng,
+        &p.embeddings,
+        &dev,
+    )
+    .map_err(ce)?;
+    let (animal, _) = sample(
+        &p.animal,
+        cfg.batch,
+        cfg.crop_frames,
+        rng,
+        &p.embeddings,
+        &dev,
+    )
+    .map_err(ce)?;
+    let s = rng.below(p.species.len());
+    let rows: Vec<u32> = caps
+        .iter()
+        .map(|&(w, c)| p.swapped[&p.human.captions[w][c]][s] as u32)
+        .collect();
+    let idx = Tensor::from_vec(rows, cfg.batch, &dev).map_err(ce)?;
+    let swapped_text = p.embeddings.index_select(&idx, 0).map_err(ce)?;
+    let (_, kin, offsets) = &p.species[s];
+    let slots = p.animal.slots;
+    let species_offsets = Tensor::from_vec(offsets.clone(), (1, slots, 3), &dev)
+        .and_then(|t| t.repeat((cfg.batch, 1, 1)))
+        .map_err(ce)?;
+    let hd = &p.dataset.domains["human"];
+    let human_fk = kinematic(&hd.skeleton.skeleton, &hd.mean, &hd.std, &dev)?;
+    Ok(Batch {
+        human,
+        animal,
+        swapped_text,
+        species_offsets,
+        human_fk,
+        species_fk: crate::model::network::Kinematic {
+            parents: kin.parents.clone(),
+            offsets: kin.offsets.clone(),
+            end_effectors: kin.end_effectors.clone(),
+            height: kin.height,
+            mean: kin.mean.clone(),
+            std: kin.std.clone(),
+        },
+    })
+}
+
+/// What a finished (or interrupted) run reports.
+pub struct Summary {
+    /// Steps done.
+    pub steps: usize,
+    /// The last logged terms.
+    pub last: Option<Terms>,
+    /// Whether Ctrl-C stopped it.
+    pub interrupted: bool,
+}
+
+/// Trains `cfg` into `out`, optionally resuming from the checkpoint in `resume`. `report` is
+/// called with each log line.
+pub fn run(
+    cfg: &TrainConfig,
+    out: &Path,
+    resume: Option<&Path>,
+    text_model: Option<&Path>,
+    report: &mut dyn FnMut(&LogLine, usize),
+) -> Result<Summary> {
+    let prepared = prepare(cfg, text_model)?;
+    let (varmap, net) = build_network(cfg, &prepared.dataset)?;
+    let adam_cfg = AdamConfig {
+        lr: cfg.lr,
+        beta1: 0.9,
+        beta2: 0.999,
+        eps: 1e-8,
+        weight_decay: cfg.weight_decay,
+    };
+    let mut adam = Adam::new(sorted_vars(&varmap), adam_cfg).map_err(ce)?;
+    let mut ema: HashMap<String, Tensor> = HashMap::new();
+    for (name, var) in adam.vars() {
+        ema.insert(name.clone(), var.as_tensor().copy().map_err(ce)?);
+    }
+    let mut rng = Rng(cfg.seed ^ 0x5eed);
+    let mut log: Vec<LogLine> = Vec::new();
+    if let Some(dir) = resume {
+        let state = checkpoint::load(dir, cfg, &mut adam, &mut ema)?;
+        rng = state.rng;
+        log = state.log;
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let mut last = None;
+    let mut tick = Instant::now();
+    let mut since = 0usize;
+    let mut interrupted = false;
+    while adam.step < cfg.steps {
+        let batch = next_batch(&prepared, cfg, &mut rng)?;
+        let (total, terms) = net.losses(&batch).map_err(ce)?;
+        let grads = total.backward().map_err(ce)?;
+        adam.step(&grads).map_err(ce)?;
+        for (name, var) in adam.vars() {
+            let e = &ema[name];
+            let updated = ((e * cfg.ema_decay)
+                .and_then(|a| a + (var.as_tensor() * (1.0 - cfg.ema_decay))?))
+            .map_err(ce)?;
+            ema.insert(name.clone(), updated);
+        }
+        since += 1;
+        let step = adam.step;
+        if step % cfg.log_every == 0 || step == cfg.steps {
+            let line = LogLine {
+                step,
+                steps_per_s: since as f64 / tick.elapsed().as_secs_f64().max(1e-9),
+                terms: serde_json::to_value(&terms).expect("terms serialise"),
+            };
+            report(&line, cfg.steps);
+            log.push(line);
+            tick = Instant::now();
+            since = 0;
+        }
+        last = Some(terms);
+        let stopping = stop.load(Ordering::SeqCst);
+        if step % cfg.checkpoint_every == 0 || step == cfg.steps || stopping {
+            checkpoint::save(out, cfg, &prepared.dataset, &adam, &ema, &rng, &log)?;
+        }
+        if stopping {
+            interrupted = true;
+            break;
+        }
+    }
+    Ok(Summary {
+        steps: adam.step,
+        last,
+        interrupted,
+    })
+}

@@ -1,0 +1,250 @@
+//! The network on synthetic inputs: every parameter gets a gradient, padding does not change valid
+//! frames, D_t is causal, and the tensor FK agrees with the library FK.
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{VarBuilder, VarMap};
+use glam::{DQuat, DVec3};
+
+use omg::model::autoencoder::MotionAutoencoder;
+use omg::model::kinematics;
+use omg::model::network::{Batch, DomainBatch, Kinematic, Network};
+use omg::model::text_decoder::TextDecoder;
+use omg::model::ModelConfig;
+use omg::motion::rotation::quat_to_6d;
+use omg::motion::{fk, skeleton_file, Clip};
+
+fn randn(shape: &[usize], seed: u64) -> Tensor {
+    let n: usize = shape.iter().product();
+    let mut s = seed;
+    let v: Vec<f32> = (0..n)
+        .map(|_| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 33) as f64 / (1u64 << 31) as f64 * 2.0 - 1.0) as f32
+        })
+        .collect();
+    Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
+}
+
+fn kinematic(name: &str) -> (Kinematic, usize, [usize; 7]) {
+    let s = skeleton_file::builtin(name).unwrap().skeleton;
+    let j = s.len();
+    let offsets: Vec<f32> = s
+        .joints()
+        .iter()
+        .flat_map(|x| x.offset.as_vec3().to_array())
+        .collect();
+    let roles = s.roles().unwrap();
+    let ee: Vec<u32> = roles.end_effectors.iter().map(|e| e.0 as u32).collect();
+    let k = Kinematic {
+        parents: s.joints().iter().map(|x| x.parent.map(|p| p.0)).collect(),
+        offsets: Tensor::from_vec(offsets, (j, 3), &Device::Cpu).unwrap(),
+        end_effectors: Tensor::from_vec(ee, 5, &Device::Cpu).unwrap(),
+        height: 1.0,
+        mean: Tensor::zeros((j + 1, 6), DType::F32, &Device::Cpu).unwrap(),
+        std: Tensor::ones((j + 1, 6), DType::F32, &Device::Cpu).unwrap(),
+    };
+    (k, j, roles.primal.map(|p| p.0))
+}
+
+fn domain(j: usize, b: usize, t: usize, seed: u64) -> DomainBatch {
+    let mut mask = vec![1f32; b * t];
+    mask[t - 3..t].iter_mut().for_each(|m| *m = 0.0);
+    DomainBatch {
+        x: randn(&[b, t, j + 1, 6], seed),
+        mask: Tensor::from_vec(mask, (b, t), &Device::Cpu).unwrap(),
+        offsets: randn(&[b, j + 1, 3], seed + 1),
+        text: randn(&[b, 384], seed + 2),
+    }
+}
+
+#[test]
+fn every_parameter_receives_a_gradient() {
+    let cfg = ModelConfig::smoke();
+    let varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let (hk, hj, hp) = kinematic("human-bandai");
+    let (ak, aj, ap) = kinematic("dog-mann");
+    let net = Network::new(&cfg, (hj, hp), (aj, ap), vb).unwrap();
+    let batch = Batch {
+        human: domain(hj, 2, 16, 1),
+        animal: domain(aj, 2, 12, 5),
+        swapped_text: randn(&[2, 384], 9),
+        species_offsets: randn(&[2, aj + 1, 3], 11),
+        human_fk: hk,
+        species_fk: ak,
+    };
+    let (total, terms) = net.losses(&batch).unwrap();
+    assert!(
+        terms.total.is_finite() && terms.ee > 0.0 && terms.cons > 0.0,
+        "{terms:?}"
+    );
+    let grads = total.backward().unwrap();
+    let vars: Vec<(String, Var)> = varmap
+        .data()
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    assert!(vars.len() > 100);
+    let mut missing = Vec::new();
+    for (name, var) in &vars {
+        let ok = grads
+            .get(var)
+            .map(|g| {
+                g.abs()
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+                    .to_scalar::<f32>()
+                    .unwrap()
+                    > 0.0
+            })
+            .unwrap_or(false);
+        if !ok {
+            missing.push(name.clone());
+        }
+    }
+    missing.sort();
+    assert!(missing.is_empty(), "no gradient for {missing:?}");
+}
+
+#[test]
+fn padding_does_not_change_valid_frames() {
+    let cfg = ModelConfig::smoke();
+    let varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let (_, j, p) = kinematic("dog-mann");
+    let ae = MotionAutoencoder::new(j, p, &cfg, vb.pp("ae")).unwrap();
+    let x = randn(&[1, 42, j + 1, 6], 3);
+    let off = randn(&[1, j + 1, 3], 4);
+    let c = ae.encode_offsets(&off).unwrap();
+    let run = |t: usize| {
+        let pad = Tensor::zeros((1, t - 42, j + 1, 6), DType::F32, &Device::Cpu).unwrap();
+        let xp = Tensor::cat(&[&x, &(pad + 7.0).unwrap()], 1).unwrap();
+        let mut m = vec![0f32; t];
+        m[..42].iter_mut().for_each(|v| *v = 1.0);
+        let mask = Tensor::from_vec(m, (1, t), &Device::Cpu).unwrap();
+        let (z, lm) = ae.encode(&xp, &c, &mask).unwrap();
+        let y = ae.decode(&z, &c, &mask).unwrap();
+        (
+            z.narrow(1, 0, 11).unwrap(),
+            lm.narrow(1, 0, 11).unwrap(),
+            y.narrow(1, 0, 42).unwrap(),
+        )
+    };
+    let (z1, m1, y1) = run(44);
+    let (z2, m2, y2) = run(96);
+    let diff = |a: &Tensor, b: &Tensor| {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    };
+    assert!(
+        diff(&z1, &z2) < 1e-5,
+        "latent differs by {}",
+        diff(&z1, &z2)
+    );
+    assert_eq!(diff(&m1, &m2), 0.0);
+    assert!(
+        diff(&y1, &y2) < 1e-4,
+        "decoded motion differs by {}",
+        diff(&y1, &y2)
+    );
+}
+
+#[test]
+fn text_decoder_is_causal_and_rolls_out() {
+    let cfg = ModelConfig::smoke();
+    let varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let dt = TextDecoder::new(&cfg, 384, vb).unwrap();
+    let text = randn(&[1, 384], 1);
+    let z = randn(&[1, 8, 7, cfg.latent_dim], 2);
+    let mask = Tensor::ones((1, 8), DType::F32, &Device::Cpu).unwrap();
+    let a = dt.forward(&text, &z, &mask).unwrap();
+    // Change latent frames 5.. : outputs 0..=5 (which see frames < 5 and the text) stay.
+    let z2 = Tensor::cat(
+        &[
+            &z.narrow(1, 0, 5).unwrap(),
+            &randn(&[1, 3, 7, cfg.latent_dim], 9),
+        ],
+        1,
+    )
+    .unwrap();
+    let b = dt.forward(&text, &z2, &mask).unwrap();
+    let d = (a.narrow(1, 0, 6).unwrap() - b.narrow(1, 0, 6).unwrap())
+        .unwrap()
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap();
+    assert!(d.to_scalar::<f32>().unwrap() < 1e-6);
+    let changed = (a.narrow(1, 6, 2).unwrap() - b.narrow(1, 6, 2).unwrap())
+        .unwrap()
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap();
+    assert!(changed.to_scalar::<f32>().unwrap() > 1e-4);
+    assert_eq!(
+        dt.rollout(&text, 5).unwrap().dims(),
+        &[1, 5, 7, cfg.latent_dim]
+    );
+}
+
+#[test]
+fn tensor_fk_matches_library_fk() {
+    let s = skeleton_file::builtin("dog-mann").unwrap().skeleton;
+    let n = s.len();
+    let rots: Vec<DQuat> = (0..2 * n)
+        .map(|i| {
+            DQuat::from_euler(
+                glam::EulerRot::ZXY,
+                0.3 * (i as f64).sin(),
+                0.2 * (i as f64).cos(),
+                0.1 * i as f64,
+            )
+        })
+        .collect();
+    let clip = Clip::new(
+        20.0,
+        n,
+        vec![DVec3::new(0.1, 0.5, -0.2), DVec3::new(0.2, 0.4, 0.0)],
+        rots,
+    )
+    .unwrap();
+    let mut feats = Vec::new();
+    for f in 0..2 {
+        for q in clip.pose(f) {
+            feats.extend(quat_to_6d(*q).map(|v| v as f32));
+        }
+        let t = clip.root_translation()[f].as_vec3();
+        feats.extend([t.x, t.y, t.z, 0.0, 0.0, 0.0]);
+    }
+    let (k, _, _) = kinematic("dog-mann");
+    let x = Tensor::from_vec(feats, (2, n + 1, 6), &Device::Cpu).unwrap();
+    let got = kinematics::positions(&x, &k.parents, &k.offsets)
+        .unwrap()
+        .to_vec3::<f32>()
+        .unwrap();
+    let want = fk::positions(&s, &clip);
+    for f in 0..2 {
+        for j in 0..n {
+            let w = want[f * n + j];
+            let g = &got[f][j];
+            let d = ((g[0] as f64 - w.x).powi(2)
+                + (g[1] as f64 - w.y).powi(2)
+                + (g[2] as f64 - w.z).powi(2))
+            .sqrt();
+            assert!(d < 1e-5, "frame {f} joint {j}: {d}");
+        }
+    }
+}
