@@ -67,15 +67,7 @@ pub fn windows(
             continue;
         }
         let clip = canonical::window(skeleton, &d.clips[w.clip], w.start, w.len)?;
-        let mut f = Vec::with_capacity(w.len * slots * 6);
-        for frame in 0..clip.frames() {
-            for (s, slot) in pack_frame(&clip, frame).iter().enumerate() {
-                for i in 0..6 {
-                    f.push(((slot[i] - d.mean[s][i] as f64) / d.std[s][i] as f64) as f32);
-                }
-            }
-        }
-        features.push(f);
+        features.push(normalised(&clip, &d.mean, &d.std));
         lengths.push(w.len);
         captions.push(
             w.captions
@@ -94,6 +86,19 @@ pub fn windows(
         slots,
         offsets: offsets_of(skeleton),
     })
+}
+
+/// The model features of every frame of `clip`, normalised: `frames × (J+1) × 6` floats.
+pub fn normalised(clip: &crate::motion::Clip, mean: &[[f32; 6]], std: &[[f32; 6]]) -> Vec<f32> {
+    let mut f = Vec::with_capacity(clip.frames() * mean.len() * 6);
+    for frame in 0..clip.frames() {
+        for (s, slot) in pack_frame(clip, frame).iter().enumerate() {
+            for (i, v) in slot.iter().enumerate() {
+                f.push(((v - mean[s][i] as f64) / std[s][i] as f64) as f32);
+            }
+        }
+    }
+    f
 }
 
 /// Offsets of every joint `(J+1) × 3` with the root joint and root slot zero.

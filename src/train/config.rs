@@ -69,7 +69,7 @@ impl TrainConfig {
         let base = TrainConfig {
             preset: name.to_string(),
             dataset: PathBuf::from("data/omg"),
-            steps: 3000,
+            steps: 2000,
             batch: 8,
             crop_frames: 64,
             lr: 4e-4,
@@ -164,7 +164,7 @@ impl TrainConfig {
                 Error::invalid(path, format!("[model]: {}", e.message()))
             })?;
         }
-        if cfg.batch == 0 || cfg.steps == 0 || !(cfg.lr > 0.0) {
+        if cfg.batch == 0 || cfg.steps == 0 || cfg.lr.is_nan() || cfg.lr <= 0.0 {
             return Err(Error::invalid(path, "steps, batch and lr must be positive"));
         }
         if !(40..=196).contains(&cfg.crop_frames) {

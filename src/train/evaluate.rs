@@ -7,14 +7,13 @@ use candle_core::{Device, Tensor};
 use glam::DVec3;
 
 use crate::data::canonical;
-use crate::data::features::pack_frame;
 use crate::data::store::Dataset;
 use crate::error::{Error, Result};
 use crate::model::network::Network;
 use crate::motion::rotation::sixd_to_quat;
 use crate::motion::{fk, Clip};
 
-use super::batch::offsets_of;
+use super::batch::{normalised, offsets_of};
 use super::config::TrainConfig;
 use super::{build_network, ce, sorted_vars};
 
@@ -63,17 +62,10 @@ pub fn reconstruction_cm(
     {
         let clip = canonical::window(skeleton, &d.clips[w.clip], w.start, w.len)?;
         let t = clip.frames().div_ceil(4) * 4;
-        let mut x = vec![0f32; t * slots * 6];
+        let mut x = normalised(&clip, &d.mean, &d.std);
+        x.resize(t * slots * 6, 0.0);
         let mut mask = vec![0f32; t];
-        for f in 0..clip.frames() {
-            mask[f] = 1.0;
-            for (s, slot) in pack_frame(&clip, f).iter().enumerate() {
-                for i in 0..6 {
-                    x[(f * slots + s) * 6 + i] =
-                        ((slot[i] - d.mean[s][i] as f64) / d.std[s][i] as f64) as f32;
-                }
-            }
-        }
+        mask[..clip.frames()].iter_mut().for_each(|m| *m = 1.0);
         let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
         let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
         let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;

@@ -9,6 +9,7 @@ pub mod batch;
 pub mod checkpoint;
 pub mod config;
 pub mod evaluate;
+pub mod library;
 
 use std::collections::HashMap;
 use std::path::Path;

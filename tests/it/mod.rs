@@ -12,4 +12,5 @@ mod properties;
 mod real_data;
 mod roundtrip;
 mod text;
+mod train;
 pub mod util;

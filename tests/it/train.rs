@@ -1,0 +1,146 @@
+//! `omg train` on the real dataset with the smoke preset: it writes a complete checkpoint, the
+//! same seed gives the same weights, `--resume` continues bit for bit, and bad configs fail before
+//! training. Needs the real data and the text model (skipped with a reason otherwise).
+
+use std::path::Path;
+
+use super::util::{data_dir, omg, scratch, text};
+
+fn have_text_model() -> bool {
+    match omg::text::encoder::locate(None) {
+        Ok(_) => true,
+        Err(e) => {
+            let required = std::env::var_os("OMG_REQUIRE_TEXT_MODEL").is_some_and(|v| v == "1");
+            assert!(!required, "OMG_REQUIRE_TEXT_MODEL=1 but {e}");
+            eprintln!("skipping: {e}");
+            false
+        }
+    }
+}
+
+fn train(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    omg(&args)
+}
+
+#[test]
+fn smoke_training_is_deterministic_and_resumes_bit_for_bit() {
+    let Some(data) = data_dir() else { return };
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let ds = dir.path().join("ds");
+    let build = omg(&[
+        "data",
+        "build",
+        "--animal",
+        data.join("dog-mann").to_str().unwrap(),
+        "--human",
+        data.join("human-bandai").to_str().unwrap(),
+        "--out",
+        ds.to_str().unwrap(),
+    ]);
+    assert!(build.status.success(), "{}", text(&build));
+    let config = dir.path().join("smoke.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "preset = \"smoke\"\ndataset = {:?}\nsteps = 12\nlog_every = 4\ncheckpoint_every = 6\n",
+            ds
+        ),
+    )
+    .unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let run_a = train(&config, &a, &["--evaluate-only"]);
+    assert_eq!(
+        run_a.status.code(),
+        Some(2),
+        "evaluating a missing checkpoint must fail: {}",
+        text(&run_a)
+    );
+    let run_a = train(&config, &a, &[]);
+    assert!(run_a.status.success(), "{}", text(&run_a));
+    for f in [
+        "model.safetensors",
+        "weights.safetensors",
+        "optimizer.safetensors",
+        "stats.safetensors",
+        "state.json",
+        "config.json",
+        "log.jsonl",
+        "loss.svg",
+        "eval.json",
+        "human-library.json",
+        "human-library.safetensors",
+        "skeletons/animal.toml",
+    ] {
+        assert!(a.join(f).is_file(), "checkpoint lacks {f}");
+    }
+    let out = String::from_utf8_lossy(&run_a.stdout);
+    assert!(
+        out.contains("animal autoencoder, test split: mean joint position error"),
+        "{out}"
+    );
+    let log = std::fs::read_to_string(a.join("log.jsonl")).unwrap();
+    assert_eq!(log.lines().count(), 3);
+    assert!(log.contains("\"ee\"") && log.contains("\"clip_swap\""));
+    // Half the steps, then resume to the end: the same bytes as one straight run.
+    let half = train(&config, &b, &["--steps", "6"]);
+    assert!(half.status.success(), "{}", text(&half));
+    let rest = train(&config, &b, &["--resume", b.to_str().unwrap()]);
+    assert!(rest.status.success(), "{}", text(&rest));
+    for f in [
+        "model.safetensors",
+        "weights.safetensors",
+        "optimizer.safetensors",
+    ] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs after --resume"
+        );
+    }
+}
+
+#[test]
+fn bad_training_configs_fail_before_training() {
+    let dir = scratch();
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(&cfg, "preset = \"default\"\n[model]\njoint_width = 3\n").unwrap();
+    let out = train(&cfg, &dir.path().join("o"), &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("[model] has no key 'joint_width'"),
+        "{}",
+        text(&out)
+    );
+    std::fs::write(&cfg, "preset = \"default\"\nstepz = 3\n").unwrap();
+    let out = train(&cfg, &dir.path().join("o"), &[]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("bad.toml:2"),
+        "{}",
+        text(&out)
+    );
+    std::fs::write(&cfg, "preset = \"huge\"\n").unwrap();
+    let out = train(&cfg, &dir.path().join("o"), &[]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("unknown preset 'huge'"),
+        "{}",
+        text(&out)
+    );
+    std::fs::write(&cfg, "preset = \"smoke\"\ndataset = \"/no/such/dataset\"\n").unwrap();
+    let out = train(&cfg, &dir.path().join("o"), &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("/no/such/dataset: no dataset here"),
+        "{}",
+        text(&out)
+    );
+}
