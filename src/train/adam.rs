@@ -64,13 +64,16 @@ impl Adam {
         let bc2 = 1.0 - c.beta2.powi(self.step as i32);
         for (i, (_, var)) in self.vars.iter().enumerate() {
             let Some(g) = grads.get(var) else { continue };
-            self.m[i] = ((&self.m[i] * c.beta1)? + (g * (1.0 - c.beta1))?)?;
-            self.v[i] = ((&self.v[i] * c.beta2)? + (g.sqr()? * (1.0 - c.beta2))?)?;
+            // Detached: otherwise each new moment keeps the previous one alive through the op
+            // graph and memory grows without bound.
+            let g = g.detach();
+            self.m[i] = ((&self.m[i] * c.beta1)? + (&g * (1.0 - c.beta1))?)?.detach();
+            self.v[i] = ((&self.v[i] * c.beta2)? + (g.sqr()? * (1.0 - c.beta2))?)?.detach();
             let mhat = (&self.m[i] / bc1)?;
             let vhat = (&self.v[i] / bc2)?;
             let update = (mhat / (vhat.sqrt()? + c.eps)?)?;
-            let decayed = (var.as_tensor() * (1.0 - c.lr * c.weight_decay))?;
-            var.set(&(decayed - (update * c.lr)?)?)?;
+            let decayed = (var.as_tensor().detach() * (1.0 - c.lr * c.weight_decay))?;
+            var.set(&(decayed - (update * c.lr)?)?.detach())?;
         }
         Ok(())
     }

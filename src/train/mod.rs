@@ -282,10 +282,11 @@ pub fn run(
         adam.step(&grads).map_err(ce)?;
         for (name, var) in adam.vars() {
             let e = &ema[name];
-            let updated = ((e * cfg.ema_decay)
-                .and_then(|a| a + (var.as_tensor() * (1.0 - cfg.ema_decay))?))
-            .map_err(ce)?;
-            ema.insert(name.clone(), updated);
+            // Detached, so the EMA does not keep every previous step's graph alive.
+            let w = var.as_tensor().detach();
+            let updated =
+                ((e * cfg.ema_decay).and_then(|a| a + (w * (1.0 - cfg.ema_decay))?)).map_err(ce)?;
+            ema.insert(name.clone(), updated.detach());
         }
         since += 1;
         let step = adam.step;
