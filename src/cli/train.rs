@@ -55,17 +55,23 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let net = train::evaluate::load_network(&cfg, &dataset, &args.out)?;
     let mut report = serde_json::Map::new();
     for domain in ["human", "animal"] {
-        let cm = train::evaluate::reconstruction_cm(&net, &dataset, domain, "test")?;
-        println!("{domain} autoencoder, test split: mean joint position error {cm:.2} cm");
-        report.insert(
-            format!("{domain}_reconstruction_cm"),
-            serde_json::json!((cm * 100.0).round() / 100.0),
-        );
+        for split in ["test", "train"] {
+            let (cm, rel) = train::evaluate::reconstruction_cm(&net, &dataset, domain, split)?;
+            println!(
+                "{domain} autoencoder, {split} split: mean joint position error {cm:.2} cm ({rel:.2} cm relative to the root)"
+            );
+            let r = |v: f64| serde_json::json!((v * 100.0).round() / 100.0);
+            report.insert(format!("{domain}_{split}_mpjpe_cm"), r(cm));
+            report.insert(format!("{domain}_{split}_root_relative_mpjpe_cm"), r(rel));
+        }
     }
-    omg::io::atomic::write_atomic(
-        &args.out.join("eval.json"),
-        &serde_json::to_vec_pretty(&report)?,
-    )?;
+    let eval = serde_json::to_vec_pretty(&report)?;
+    omg::io::atomic::write_atomic(&args.out.join("eval.json"), &eval)?;
+    let dir = omg::text::encoder::locate(args.text_model.as_deref())?;
+    let model = omg::text::encoder::TextEncoder::load(&dir)?;
+    let mut cached = omg::text::cache::CachedEncoder::new(&model, omg::text::cache::default_dir());
+    let n = train::library::write(&dataset, &net, &mut cached, &args.out)?;
+    println!("human motion library: {n} windows");
     Ok(())
 }
 

@@ -41,7 +41,7 @@ pub fn reconstruction_cm(
     dataset: &Dataset,
     domain: &str,
     split: &str,
-) -> Result<f64> {
+) -> Result<(f64, f64)> {
     let index = &dataset.index.domains[domain];
     let d = &dataset.domains[domain];
     let skeleton = &d.skeleton.skeleton;
@@ -54,7 +54,7 @@ pub fn reconstruction_cm(
     let dev = Device::Cpu;
     let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), &dev).map_err(ce)?;
     let c = ae.encode_offsets(&offsets).map_err(ce)?;
-    let (mut total, mut count) = (0.0, 0usize);
+    let (mut total, mut relative, mut count) = (0.0, 0.0, 0usize);
     for w in index
         .windows
         .iter()
@@ -75,9 +75,18 @@ pub fn reconstruction_cm(
         let a = fk::positions(skeleton, &clip);
         let b = fk::positions(skeleton, &rebuilt);
         total += a.iter().zip(&b).map(|(p, q)| p.distance(*q)).sum::<f64>();
+        let n = skeleton.len();
+        for (fa, fb) in a.chunks(n).zip(b.chunks(n)) {
+            relative += fa
+                .iter()
+                .zip(fb)
+                .map(|(p, q)| (*p - fa[0]).distance(*q - fb[0]))
+                .sum::<f64>();
+        }
         count += a.len();
     }
-    Ok(100.0 * total / count.max(1) as f64)
+    let c = count.max(1) as f64;
+    Ok((100.0 * total / c, 100.0 * relative / c))
 }
 
 /// A clip from denormalised model features `[frame][slot][6]`.
