@@ -119,6 +119,7 @@ pub struct DomainBatch {
 }
 
 /// What the end-effector loss needs of a skeleton: FK inputs and body height.
+#[derive(Clone)]
 pub struct Kinematic {
     /// Parent of each joint.
     pub parents: Vec<Option<usize>>,

@@ -51,6 +51,8 @@ pub struct Prepared {
     pub swapped: HashMap<usize, Vec<usize>>,
     /// Species skeletons with their FK descriptions and offsets.
     pub species: Vec<(String, crate::model::network::Kinematic, Vec<f32>)>,
+    /// FK description of the human skeleton.
+    pub human_fk: crate::model::network::Kinematic,
 }
 
 /// Loads the dataset and embeds every caption and subject-swapped caption (through the cache).
@@ -110,6 +112,8 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
     let vectors = cached.embed(&refs)?;
     let flat: Vec<f32> = vectors.into_iter().flatten().collect();
     let embeddings = Tensor::from_vec(flat, (texts.len(), encoder::DIM), &dev).map_err(ce)?;
+    let hd = &dataset.domains["human"];
+    let human_fk = kinematic(&hd.skeleton.skeleton, &hd.mean, &hd.std, &dev)?;
     Ok(Prepared {
         dataset,
         human,
@@ -117,6 +121,7 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         embeddings,
         swapped,
         species: species_kin,
+        human_fk,
     })
 }
 
@@ -207,22 +212,13 @@ fn next_batch(p: &Prepared, cfg: &TrainConfig, rng: &mut Rng) -> Result<Batch> {
     let species_offsets = Tensor::from_vec(offsets.clone(), (1, slots, 3), &dev)
         .and_then(|t| t.repeat((cfg.batch, 1, 1)))
         .map_err(ce)?;
-    let hd = &p.dataset.domains["human"];
-    let human_fk = kinematic(&hd.skeleton.skeleton, &hd.mean, &hd.std, &dev)?;
     Ok(Batch {
         human,
         animal,
         swapped_text,
         species_offsets,
-        human_fk,
-        species_fk: crate::model::network::Kinematic {
-            parents: kin.parents.clone(),
-            offsets: kin.offsets.clone(),
-            end_effectors: kin.end_effectors.clone(),
-            height: kin.height,
-            mean: kin.mean.clone(),
-            std: kin.std.clone(),
-        },
+        human_fk: p.human_fk.clone(),
+        species_fk: kin.clone(),
     })
 }
 
