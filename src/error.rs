@@ -27,6 +27,18 @@ pub enum Error {
         /// What is wrong and what was expected.
         message: String,
     },
+    /// Input text is malformed at a known line and column (both 1-based).
+    #[error("{}:{line}:{column}: {message}", path.display())]
+    At {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// 1-based column (in characters).
+        column: usize,
+        /// What is wrong and what was expected.
+        message: String,
+    },
     /// Input is malformed as a whole (no single line to blame).
     #[error("{}: {message}", path.display())]
     Invalid {
@@ -68,6 +80,24 @@ impl Error {
         Error::Parse {
             path: path.into(),
             line,
+            message: message.into(),
+        }
+    }
+
+    /// An error at byte `offset` of `text`, the contents of `path`.
+    pub fn at(
+        path: impl Into<PathBuf>,
+        text: &str,
+        offset: usize,
+        message: impl Into<String>,
+    ) -> Self {
+        let offset = offset.min(text.len());
+        let before = &text[..text.floor_char_boundary(offset)];
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        Error::At {
+            path: path.into(),
+            line: before.matches('\n').count() + 1,
+            column: before[line_start..].chars().count() + 1,
             message: message.into(),
         }
     }

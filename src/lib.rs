@@ -10,8 +10,10 @@
 
 #![deny(missing_docs)]
 
+pub mod batch;
 pub mod data;
 pub mod error;
+pub mod generate;
 pub mod io;
 pub mod model;
 pub mod motion;

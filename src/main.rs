@@ -1,11 +1,11 @@
-//! The `omg` binary: parse, run, exit 0 on success and 2 on error.
+//! The `omg` binary: parse, run, exit 0 on success, 1 when batch tasks failed, 2 on error.
 
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = <cli::Cli as clap::Parser>::parse();
     match cli::run(args) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(err) => {
             if is_broken_pipe(&err) {
                 return ExitCode::SUCCESS;

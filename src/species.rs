@@ -270,24 +270,29 @@ pub fn builtin() -> Result<Vec<Species>> {
 
 /// The built-in species called `name` (or with `name` among its synonyms).
 pub fn find(name: &str) -> Result<Species> {
-    let all = builtin()?;
-    let lower = name.to_lowercase();
-    if let Some(s) = all
+    lookup(name, &builtin()?).map_err(Error::Argument)
+}
+
+/// The species called `name` (or with `name` among its synonyms, any case) in `registry`, or a
+/// message naming the nearest name and every known one.
+pub fn lookup(name: &str, registry: &[Species]) -> std::result::Result<Species, String> {
+    let lower = name.trim().to_lowercase();
+    if let Some(s) = registry
         .iter()
         .find(|s| s.name == lower || s.synonyms.contains(&lower))
     {
         return Ok(s.clone());
     }
-    let names: Vec<&str> = all.iter().map(|s| s.name.as_str()).collect();
+    let names: Vec<&str> = registry.iter().map(|s| s.name.as_str()).collect();
     let near = names
         .iter()
         .min_by_key(|n| edit_distance(n, &lower))
         .copied()
         .unwrap_or_default();
-    Err(Error::Argument(format!(
+    Err(format!(
         "unknown species '{name}' (did you mean '{near}'? known: {})",
         names.join(", ")
-    )))
+    ))
 }
 
 /// Levenshtein distance between `a` and `b`.

@@ -1,14 +1,18 @@
 //! Command-line interface: clap structs (their doc comments are `--help`) and dispatch.
 
+mod batch;
 mod convert;
 mod data;
 mod embed;
+mod generate;
 mod inspect;
+mod manifest;
 mod skeleton;
 mod species;
 mod train;
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -22,6 +26,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Generate an animal motion from a prompt: BVH, glTF and USD files plus a manifest.
+    Generate(generate::GenerateArgs),
+    /// Run a job file (prompts × species × seeds) into an output folder with a manifest.
+    Batch(batch::BatchArgs),
+    /// Merge the manifests of a sharded batch.
+    Manifest(manifest::ManifestArgs),
     /// Convert a BVH clip to BVH, glTF binary (.glb) and/or USD (.usda).
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
@@ -101,15 +111,19 @@ impl InputArgs {
     }
 }
 
-/// Runs the parsed command line.
-pub fn run(cli: Cli) -> anyhow::Result<()> {
+/// Runs the parsed command line; the exit status is 0, or 1 when batch tasks failed.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let done = |r: anyhow::Result<()>| r.map(|()| ExitCode::SUCCESS);
     match cli.command {
-        Command::Convert(args) => convert::run(args),
-        Command::Inspect(args) => inspect::run(args),
-        Command::Skeleton(args) => skeleton::run(args),
-        Command::Data(args) => data::run(args),
-        Command::Species(args) => species::run(args),
-        Command::Embed(args) => embed::run(args),
-        Command::Train(args) => train::run(args),
+        Command::Generate(args) => generate::run(args),
+        Command::Batch(args) => batch::run(args),
+        Command::Manifest(args) => done(manifest::run(args)),
+        Command::Convert(args) => done(convert::run(args)),
+        Command::Inspect(args) => done(inspect::run(args)),
+        Command::Skeleton(args) => done(skeleton::run(args)),
+        Command::Data(args) => done(data::run(args)),
+        Command::Species(args) => done(species::run(args)),
+        Command::Embed(args) => done(embed::run(args)),
+        Command::Train(args) => done(train::run(args)),
     }
 }

@@ -1,8 +1,15 @@
 //! The model's per-frame input features and their statistics.
 //!
 //! A frame of a clip with `J` joints packs into `J + 1` slots of 6 numbers: slots `0..J` are the
-//! joints' local rotations in 6D (first two matrix columns), slot `J` is the root position
-//! `(x, y, z)` followed by three zeros (the paper's layout).
+//! joints' local rotations in 6D (first two matrix columns), slot `J` is the root's horizontal
+//! velocity and height `(vx, y, vz)` followed by three zeros.
+//!
+//! The paper stores the absolute root position there; a velocity does not depend on where a crop
+//! of a window starts, so the trajectory of any span can be learned and integrated back
+//! ([`root_track`]). `vx, vz` are metres per frame: frame `f` holds the step from `f` to `f + 1`
+//! (the last frame repeats the one before).
+
+use glam::DVec3;
 
 use crate::motion::rotation::quat_to_6d;
 use crate::motion::Clip;
@@ -10,9 +17,32 @@ use crate::motion::Clip;
 /// The features of frame `frame`: `joints + 1` slots of 6.
 pub fn pack_frame(clip: &Clip, frame: usize) -> Vec<[f64; 6]> {
     let mut out: Vec<[f64; 6]> = clip.pose(frame).iter().map(|q| quat_to_6d(*q)).collect();
-    let t = clip.root_translation()[frame];
-    out.push([t.x, t.y, t.z, 0.0, 0.0, 0.0]);
+    let root = clip.root_translation();
+    let t = root[frame];
+    let step = match root.len() {
+        0 | 1 => DVec3::ZERO,
+        n => {
+            let f = frame.min(n - 2);
+            root[f + 1] - root[f]
+        }
+    };
+    out.push([step.x, t.y, step.z, 0.0, 0.0, 0.0]);
     out
+}
+
+/// Root positions from per-frame root slots `(vx, y, vz)`: frame 0 at the x/z origin, each next
+/// frame one step further.
+pub fn root_track(slots: &[DVec3]) -> Vec<DVec3> {
+    let (mut x, mut z) = (0.0, 0.0);
+    slots
+        .iter()
+        .map(|s| {
+            let p = DVec3::new(x, s.y, z);
+            x += s.x;
+            z += s.z;
+            p
+        })
+        .collect()
 }
 
 /// Running mean and variance of features (Welford, in f64).
@@ -65,5 +95,32 @@ impl Stats {
             })
             .collect();
         (mean, std)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+
+    #[test]
+    fn root_slots_integrate_back_to_the_track() {
+        let track: Vec<DVec3> = (0..7)
+            .map(|i| {
+                let f = i as f64;
+                DVec3::new(0.3 * f.sin() * f, 0.5 + 0.01 * f, 0.2 * f * f)
+            })
+            .collect();
+        let clip = Clip::new(20.0, 1, track.clone(), vec![DQuat::IDENTITY; 7]).unwrap();
+        let slots: Vec<DVec3> = (0..7)
+            .map(|f| {
+                let s = pack_frame(&clip, f)[1];
+                DVec3::new(s[0], s[1], s[2])
+            })
+            .collect();
+        let back = root_track(&slots);
+        for (a, b) in back.iter().zip(&track) {
+            assert!(a.distance(*b) < 1e-12, "{a} vs {b}");
+        }
     }
 }

@@ -40,14 +40,30 @@ impl Format {
             .extension()
             .map(|e| e.to_string_lossy().to_ascii_lowercase())
             .unwrap_or_default();
-        match ext.as_str() {
-            "bvh" => Ok(Format::Bvh),
-            "glb" => Ok(Format::Glb),
-            "usda" => Ok(Format::Usda),
-            _ => Err(Error::Argument(format!(
+        Format::of_name(&ext).ok_or_else(|| {
+            Error::Argument(format!(
                 "{}: unknown output format '.{ext}' (expected .bvh, .glb or .usda)",
                 path.display()
-            ))),
+            ))
+        })
+    }
+
+    /// The format named `name` (`bvh`, `glb` or `usda`, any case).
+    pub fn of_name(name: &str) -> Option<Format> {
+        match name.to_ascii_lowercase().as_str() {
+            "bvh" => Some(Format::Bvh),
+            "glb" => Some(Format::Glb),
+            "usda" => Some(Format::Usda),
+            _ => None,
+        }
+    }
+
+    /// The file extension (without the dot), also the format's name.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Bvh => "bvh",
+            Format::Glb => "glb",
+            Format::Usda => "usda",
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Differentiable forward kinematics on tensors, for the end-effector velocity loss.
 //!
-//! Motion features are `(n, J+1, 6)` (denormalised: 6D local rotations, then the root position
-//! slot); offsets `(J, 3)` metres. 6D → matrix by Gram–Schmidt on the two columns.
+//! Motion features are `(n, J+1, 6)` (denormalised: 6D local rotations, then the root slot
+//! `(vx, y, vz)`, see [`crate::data::features`]); offsets `(J, 3)` metres. 6D → matrix by Gram–Schmidt on the two columns.
 
 use candle_core::{Result, Tensor, D};
 
@@ -33,16 +33,18 @@ pub fn sixd_to_matrix(v: &Tensor) -> Result<Tensor> {
     Tensor::stack(&[&x, &y, &z], D::Minus1)
 }
 
-/// World joint positions `(n, J, 3)` of features `(n, J+1, 6)` on a skeleton with `parents`
-/// (parents first) and `offsets` `(J, 3)`.
+/// Joint positions `(n, J, 3)` of features `(n, J+1, 6)` on a skeleton with `parents` (parents
+/// first) and `offsets` `(J, 3)`, each frame's root at `(0, y, 0)`.
 pub fn positions(features: &Tensor, parents: &[Option<usize>], offsets: &Tensor) -> Result<Tensor> {
     let (n, slots, _) = features.dims3()?;
     let j = slots - 1;
     let rot = sixd_to_matrix(&features.narrow(1, 0, j)?)?; // (n, J, 3, 3)
-    let root = features
+    let height = features
         .narrow(1, j, 1)?
-        .narrow(2, 0, 3)?
-        .reshape((n, 3, 1))?;
+        .narrow(2, 1, 1)?
+        .reshape((n, 1, 1))?;
+    let zero = height.zeros_like()?;
+    let root = Tensor::cat(&[&zero, &height, &zero], 1)?;
     let mut world: Vec<Tensor> = Vec::with_capacity(j);
     let mut pos: Vec<Tensor> = Vec::with_capacity(j);
     for (i, parent) in parents.iter().enumerate() {

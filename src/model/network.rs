@@ -207,8 +207,16 @@ fn ee_velocity(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
     let ee = pos
         .index_select(&k.end_effectors, 1)?
         .reshape((b, t, e, 3))?;
-    let v = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
-    v / k.height
+    let local = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
+    // The root's horizontal step of each frame, from the root slot (its height is already in
+    // the positions).
+    let root = denorm
+        .narrow(2, s - 1, 1)?
+        .narrow(3, 0, 3)?
+        .narrow(1, 0, t - 1)?;
+    let keep = Tensor::from_vec(vec![1f32, 0.0, 1.0], (1, 1, 1, 3), x.device())?;
+    let step = root.broadcast_mul(&keep)?;
+    local.broadcast_add(&step)? / k.height
 }
 
 impl Network {

@@ -62,12 +62,26 @@ impl TextDecoder {
     /// Autoregressive rollout of `frames` latent frames from `text` `(batch, text_dim)` alone:
     /// `(batch, frames, 7, f_z)`.
     pub fn rollout(&self, text: &Tensor, frames: usize) -> Result<Tensor> {
+        self.rollout_noisy(text, frames, |_| Ok(None))
+    }
+
+    /// [`TextDecoder::rollout`] where `noise(k)` may give a tensor `(batch, 1, 7·f_z)` added to
+    /// latent frame `k` before it is fed back (seeded variation of a rollout).
+    pub fn rollout_noisy(
+        &self,
+        text: &Tensor,
+        frames: usize,
+        noise: impl Fn(usize) -> Result<Option<Tensor>>,
+    ) -> Result<Tensor> {
         let b = text.dim(0)?;
         let mut tokens = self.text_in.forward(text)?.unsqueeze(1)?;
         let mut outs = Vec::with_capacity(frames);
-        for _ in 0..frames {
+        for k in 0..frames {
             let n = tokens.dim(1)?;
-            let next = self.run(&tokens, None)?.narrow(1, n - 1, 1)?;
+            let mut next = self.run(&tokens, None)?.narrow(1, n - 1, 1)?;
+            if let Some(e) = noise(k)? {
+                next = next.broadcast_add(&e)?;
+            }
             tokens = Tensor::cat(&[&tokens, &self.z_in.forward(&next.contiguous()?)?], 1)?;
             outs.push(next);
         }

@@ -279,6 +279,31 @@ pub fn to_human(text: &str, noun: &str, species: &[Species]) -> String {
     rewrite(text, noun, Some(gender), Direction::ToHuman, species)
 }
 
+/// Longest accepted prompt, in characters.
+pub const MAX_PROMPT_CHARS: usize = 1000;
+
+/// Why `text` cannot be a prompt (empty, only spaces, control characters such as NUL, longer
+/// than [`MAX_PROMPT_CHARS`]), or `None` if it can.
+pub fn check(text: &str) -> Option<String> {
+    if text.trim().is_empty() {
+        return Some(
+            "prompt is empty (expected a sentence such as \"a dog walks forward\")".into(),
+        );
+    }
+    if let Some(c) = text.chars().find(|c| c.is_control()) {
+        return Some(format!(
+            "prompt {text:?} holds the control character {c:?} (expected plain text)"
+        ));
+    }
+    let n = text.chars().count();
+    if n > MAX_PROMPT_CHARS {
+        return Some(format!(
+            "prompt is {n} characters long (at most {MAX_PROMPT_CHARS})"
+        ));
+    }
+    None
+}
+
 /// The prompt as used for `target`: if it names another species or a person, the subject is
 /// rewritten to the target's name (the job's species wins); otherwise it is kept.
 pub fn for_species(text: &str, target: &Species, species: &[Species]) -> String {

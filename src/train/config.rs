@@ -3,7 +3,7 @@
 //! ```toml
 //! preset = "default"        # default | paper | smoke
 //! dataset = "data/omg"      # built by `omg data build`
-//! steps = 3000
+//! steps = 2000
 //! [model]                   # any field of ModelConfig, e.g. lambda_ee = 0.0 for ablation C
 //! ```
 
@@ -71,7 +71,7 @@ impl TrainConfig {
             dataset: PathBuf::from("data/omg"),
             steps: 2000,
             batch: 8,
-            crop_frames: 64,
+            crop_frames: 96,
             lr: 4e-4,
             weight_decay: 0.0,
             ema_decay: 0.99,

@@ -7,6 +7,7 @@ use candle_core::{Device, Tensor};
 use glam::DVec3;
 
 use crate::data::canonical;
+use crate::data::features::root_track;
 use crate::data::store::Dataset;
 use crate::error::{Error, Result};
 use crate::model::network::Network;
@@ -15,23 +16,19 @@ use crate::motion::{fk, Clip};
 
 use super::batch::{normalised, offsets_of};
 use super::config::TrainConfig;
-use super::{build_network, ce, sorted_vars};
+use super::{build_network, ce, set_weights};
 
 /// The network of `cfg` with the weights of `dir/model.safetensors` (the EMA weights).
 pub fn load_network(cfg: &TrainConfig, dataset: &Dataset, dir: &Path) -> Result<Network> {
-    let (varmap, net) = build_network(cfg, dataset)?;
+    let (varmap, net) = build_network(
+        cfg,
+        &dataset.domains["human"].skeleton.skeleton,
+        &dataset.domains["animal"].skeleton.skeleton,
+    )?;
     let path = dir.join("model.safetensors");
     let weights = candle_core::safetensors::load(&path, &Device::Cpu)
         .map_err(|e| Error::invalid(&path, e.to_string()))?;
-    for (name, var) in sorted_vars(&varmap) {
-        let w = weights.get(&name).ok_or_else(|| {
-            Error::invalid(
-                &path,
-                format!("no tensor '{name}' (a checkpoint of another config?)"),
-            )
-        })?;
-        var.set(w).map_err(ce)?;
-    }
+    set_weights(&varmap, &weights, &path)?;
     Ok(net)
 }
 
@@ -111,5 +108,5 @@ pub fn unpack(frames: &[Vec<Vec<f32>>], mean: &[[f32; 6]], std: &[[f32; 6]]) -> 
             v(slots - 1, 2),
         ));
     }
-    Clip::new(canonical::FPS, slots - 1, root, rot)
+    Clip::new(canonical::FPS, slots - 1, root_track(&root), rot)
 }

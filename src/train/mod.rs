@@ -23,6 +23,7 @@ use candle_nn::{VarBuilder, VarMap};
 use crate::data::store::{self, Dataset};
 use crate::error::{Error, Result};
 use crate::model::network::{Batch, Network, Terms};
+use crate::motion::Skeleton;
 use crate::species;
 use crate::text::cache::{self as text_cache, CachedEncoder};
 use crate::text::encoder::{self, TextEncoder};
@@ -125,20 +126,23 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
     })
 }
 
-/// The network on a fresh variable map, initialised from `seed`: weight matrices uniform in
-/// ±1/√fan_in, biases zero, norm scales one.
-pub fn build_network(cfg: &TrainConfig, dataset: &Dataset) -> Result<(VarMap, Network)> {
+/// The network for `human` and `animal` skeletons on a fresh variable map, initialised from
+/// `cfg.seed`: weight matrices uniform in ±1/√fan_in, biases zero, norm scales one.
+pub fn build_network(
+    cfg: &TrainConfig,
+    human: &Skeleton,
+    animal: &Skeleton,
+) -> Result<(VarMap, Network)> {
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let shape = |d: &str| -> Result<(usize, [usize; 7])> {
-        let s = &dataset.domains[d].skeleton.skeleton;
+    let shape = |s: &Skeleton| -> Result<(usize, [usize; 7])> {
         let roles = s.roles().ok_or_else(|| Error::Skeleton {
             skeleton: s.name().to_string(),
             message: "training needs primal joints".into(),
         })?;
         Ok((s.len(), roles.primal.map(|j| j.0)))
     };
-    let net = Network::new(&cfg.model, shape("human")?, shape("animal")?, vb).map_err(ce)?;
+    let net = Network::new(&cfg.model, shape(human)?, shape(animal)?, vb).map_err(ce)?;
     let mut rng = Rng(cfg.seed);
     for (name, var) in sorted_vars(&varmap) {
         let dims = var.dims().to_vec();
@@ -158,6 +162,26 @@ pub fn build_network(cfg: &TrainConfig, dataset: &Dataset) -> Result<(VarMap, Ne
             .map_err(ce)?;
     }
     Ok((varmap, net))
+}
+
+/// Sets every variable of `varmap` from `weights` (a checkpoint's `model.safetensors`, read
+/// from `origin`).
+pub fn set_weights(
+    varmap: &VarMap,
+    weights: &HashMap<String, Tensor>,
+    origin: &Path,
+) -> Result<()> {
+    for (name, var) in sorted_vars(varmap) {
+        let w = weights.get(&name).ok_or_else(|| {
+            Error::invalid(
+                origin,
+                format!("no tensor '{name}' (a checkpoint of another config?)"),
+            )
+        })?;
+        var.set(w)
+            .map_err(|e| Error::invalid(origin, format!("tensor '{name}' does not fit: {e}")))?;
+    }
+    Ok(())
 }
 
 /// Variables by name, sorted.
@@ -242,7 +266,11 @@ pub fn run(
     report: &mut dyn FnMut(&LogLine, usize),
 ) -> Result<Summary> {
     let prepared = prepare(cfg, text_model)?;
-    let (varmap, net) = build_network(cfg, &prepared.dataset)?;
+    let (varmap, net) = build_network(
+        cfg,
+        &prepared.dataset.domains["human"].skeleton.skeleton,
+        &prepared.dataset.domains["animal"].skeleton.skeleton,
+    )?;
     let adam_cfg = AdamConfig {
         lr: cfg.lr,
         beta1: 0.9,

@@ -1,6 +1,7 @@
 //! Topic modules of the integration tests.
 
 mod bad_input;
+mod batch;
 mod cli;
 mod data;
 mod fixtures;

@@ -5,12 +5,12 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 use glam::{DQuat, DVec3};
 
+use omg::data::features;
 use omg::model::autoencoder::MotionAutoencoder;
 use omg::model::kinematics;
 use omg::model::network::{Batch, DomainBatch, Kinematic, Network};
 use omg::model::text_decoder::TextDecoder;
 use omg::model::ModelConfig;
-use omg::motion::rotation::quat_to_6d;
 use omg::motion::{fk, skeleton_file, Clip};
 
 fn randn(shape: &[usize], seed: u64) -> Tensor {
@@ -223,11 +223,9 @@ fn tensor_fk_matches_library_fk() {
     .unwrap();
     let mut feats = Vec::new();
     for f in 0..2 {
-        for q in clip.pose(f) {
-            feats.extend(quat_to_6d(*q).map(|v| v as f32));
+        for slot in features::pack_frame(&clip, f) {
+            feats.extend(slot.map(|v| v as f32));
         }
-        let t = clip.root_translation()[f].as_vec3();
-        feats.extend([t.x, t.y, t.z, 0.0, 0.0, 0.0]);
     }
     let (k, _, _) = kinematic("dog-mann");
     let x = Tensor::from_vec(feats, (2, n + 1, 6), &Device::Cpu).unwrap();
@@ -238,7 +236,8 @@ fn tensor_fk_matches_library_fk() {
     let want = fk::positions(&s, &clip);
     for f in 0..2 {
         for j in 0..n {
-            let w = want[f * n + j];
+            let r = clip.root_translation()[f];
+            let w = want[f * n + j] - DVec3::new(r.x, 0.0, r.z);
             let g = &got[f][j];
             let d = ((g[0] as f64 - w.x).powi(2)
                 + (g[1] as f64 - w.y).powi(2)

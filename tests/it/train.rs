@@ -4,19 +4,7 @@
 
 use std::path::Path;
 
-use super::util::{data_dir, omg, scratch, text};
-
-fn have_text_model() -> bool {
-    match omg::text::encoder::locate(None) {
-        Ok(_) => true,
-        Err(e) => {
-            let required = std::env::var_os("OMG_REQUIRE_TEXT_MODEL").is_some_and(|v| v == "1");
-            assert!(!required, "OMG_REQUIRE_TEXT_MODEL=1 but {e}");
-            eprintln!("skipping: {e}");
-            false
-        }
-    }
-}
+use super::util::{data_dir, have_text_model, omg, scratch, text};
 
 fn train(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![

@@ -30,6 +30,45 @@ pub fn text(out: &Output) -> String {
     )
 }
 
+/// Whether the text model is installed; `false` with a printed reason. With
+/// `OMG_REQUIRE_TEXT_MODEL=1` a missing model is a failure, not a skip.
+pub fn have_text_model() -> bool {
+    match omg::text::encoder::locate(None) {
+        Ok(_) => true,
+        Err(e) => {
+            let required = std::env::var_os("OMG_REQUIRE_TEXT_MODEL").is_some_and(|v| v == "1");
+            assert!(!required, "OMG_REQUIRE_TEXT_MODEL=1 but {e}");
+            eprintln!("skipping: {e}");
+            false
+        }
+    }
+}
+
+/// Every file under `dir` (relative path → bytes), leaving out `.omg/` (the resume journal).
+pub fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    fn walk(base: &Path, dir: &Path, out: &mut std::collections::BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).expect("read dir") {
+            let p = e.expect("entry").path();
+            let rel = p
+                .strip_prefix(base)
+                .unwrap()
+                .to_string_lossy()
+                .replace('\\', "/");
+            if rel == ".omg" {
+                continue;
+            }
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else {
+                out.insert(rel, std::fs::read(&p).expect("read file"));
+            }
+        }
+    }
+    let mut out = std::collections::BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
 /// A fresh temporary directory.
 pub fn scratch() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")

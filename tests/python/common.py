@@ -377,3 +377,47 @@ RESULTS: dict = {}
 
 def record(case_id: str, check: str, text: str) -> None:
     RESULTS[(case_id, check)] = text
+
+
+# --------------------------------------------------------------------------- a fake omg (add-on tests)
+
+# Answers anything but `generate` with a version line (or [] for species). For `generate` it records
+# its argv as JSON in $FAKE_ARGV (when set), then per $FAKE_MODE: "usage" exits 2 with an `omg:` message;
+# otherwise it prints started/task_started events and writes a partial file into -o, then "hang" sleeps
+# 120 s, "fail" reports a failed task and exits 1, "ok" exits 0 (without a manifest).
+FAKE_OMG = r'''#!{python}
+"""A stand-in for omg: records its argv, then behaves as FAKE_MODE says."""
+import json, os, sys, time
+argv = sys.argv[1:]
+if os.environ.get("FAKE_ARGV"):
+    with open(os.environ["FAKE_ARGV"], "w") as fh:
+        json.dump(argv, fh)
+if argv[:1] != ["generate"]:
+    print("[]" if argv[:1] == ["species"] else "omg 0.0.0-fake")
+    sys.exit(0)
+mode = os.environ.get("FAKE_MODE", "ok")
+out = argv[argv.index("-o") + 1]
+def ev(**kw):
+    print(json.dumps(kw), flush=True)
+if mode == "usage":
+    print("omg: unknown species 'dgo' (known: cat, dog)", file=sys.stderr)
+    sys.exit(2)
+ev(event="started", tasks=1, skipped=0)
+ev(event="task_started", id="generate/dog/x-s0", index=0, total=1)
+with open(os.path.join(out, "x-s0.glb.partial"), "w") as fh:
+    fh.write("partial")
+if mode == "hang":
+    time.sleep(120)
+if mode == "fail":
+    ev(event="task_failed", id="generate/dog/x-s0", index=0, total=1, error="decoder produced NaN")
+    ev(event="finished", done=0, failed=1, skipped=0, manifest=os.path.join(out, "manifest.json"))
+    sys.exit(1)
+'''
+
+
+def write_fake_omg(path: Path) -> Path:
+    """Writes the fake omg script (run by this Python) to `path`, executable; returns `path`."""
+    import sys
+    path.write_text(FAKE_OMG.replace("{python}", sys.executable))
+    path.chmod(0o755)
+    return path

@@ -1,0 +1,104 @@
+"""The panel's settings, stored per scene (`scene.omg`): prompt, species (listed by
+`omg species --json`), seed, length, frame rate, in-place, output folder and import format."""
+from __future__ import annotations
+
+import os
+import tempfile
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.types import PropertyGroup
+
+from . import cli, importer, preferences
+
+DEFAULT_OUTPUT = "//omg/"
+
+# Blender keeps only references to dynamic enum item strings, so they live here, keyed by the
+# executable they were read from. `error` says why the list could not be read.
+_species = {"exe": None, "items": [], "error": ""}
+
+
+def species_items(self, context):
+    """EnumProperty items from `omg species --json`, read once per executable (and again after
+    `refresh_species()`); a single "dog" item while omg cannot be asked."""
+    try:
+        exe, error = preferences.executable(context), ""
+    except (cli.OmgError, KeyError) as e:
+        exe, error = None, str(e)
+    if _species["items"] and _species["exe"] == exe:
+        return _species["items"]
+    items = []
+    if exe is not None:
+        try:
+            items = [(s["name"], s["name"], s.get("description", "")) for s in cli.species(exe)]
+            # The default (the first item) is the dog: the species omg's animal motion was captured on.
+            items.sort(key=lambda item: item[0] != "dog")
+            error = "" if items else "omg lists no species"
+        except cli.OmgError as e:
+            error = str(e)
+    if not items:
+        items = [("dog", "dog", "omg's species list is unavailable")]
+    _species.update(exe=exe, items=items, error=error)
+    return items
+
+
+def species_error() -> str:
+    """Why the species list could not be read from omg ("" when it was)."""
+    return _species["error"]
+
+
+def refresh_species():
+    """Forgets the cached species list, so it is read from omg again."""
+    _species.update(exe=None, items=[], error="")
+
+
+def scene_fps(scene) -> float:
+    """The scene's frame rate in frames per second."""
+    return scene.render.fps / scene.render.fps_base
+
+
+def output_root(path: str) -> str:
+    """The absolute output folder for a setting like "//omg/": relative to the .blend's folder,
+    or inside the temporary folder while the file is unsaved."""
+    path = path or DEFAULT_OUTPUT
+    if path.startswith("//") and not bpy.data.filepath:
+        rest = path[2:].strip("/\\") or "omg"
+        return os.path.join(tempfile.gettempdir(), "omg-blender", rest)
+    return os.path.normpath(bpy.path.abspath(path))
+
+
+class OMG_PG_settings(PropertyGroup):
+    """What the omg panel generates next."""
+
+    prompt: StringProperty(name="Prompt", description="What the animal does, e.g. 'a dog trots forward'",
+                           default="a dog walks forward")
+    species: EnumProperty(name="Species", description="The animal (its skeleton and proportions)",
+                          items=species_items)
+    seed: IntProperty(name="Seed", description="Random seed: the same seed gives the same motion",
+                      default=0, min=0)
+    seconds: FloatProperty(name="Seconds", description="Length of the clip", default=6.0, min=0.1,
+                           soft_max=60.0, precision=1)
+    use_scene_fps: BoolProperty(name="Scene Frame Rate", description="Generate at the scene's frame rate",
+                                default=True)
+    fps: FloatProperty(name="FPS", description="Frame rate of the clip", default=30.0, min=1.0, max=240.0)
+    in_place: BoolProperty(name="In Place", description="Keep the root over the origin (no travel)",
+                           default=False)
+    output_dir: StringProperty(name="Output", description="Folder for omg's files; '//' is the .blend's folder "
+                               "(a temporary folder while the file is unsaved)",
+                               default=DEFAULT_OUTPUT, subtype='DIR_PATH')
+    import_format: EnumProperty(name="Import", description="Which of omg's files to import",
+                                items=importer.format_items(), default='GLB')
+    status: StringProperty(name="Status", description="What omg is doing or did last", default="")
+
+
+classes = (OMG_PG_settings,)
+
+
+def register():
+    """Adds `scene.omg`."""
+    bpy.types.Scene.omg = bpy.props.PointerProperty(type=OMG_PG_settings)
+
+
+def unregister():
+    """Removes `scene.omg`."""
+    del bpy.types.Scene.omg

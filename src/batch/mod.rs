@@ -1,0 +1,12 @@
+//! The batch pipeline (`omg batch JOBS.toml`, also behind `omg generate`): job files, output
+//! names, running tasks in parallel with resume and shards, and the manifest.
+//!
+//! - [`jobs`]: the job file schema and its checks.
+//! - [`slug`]: safe file names from prompts.
+//! - [`run`]: running the tasks.
+//! - [`manifest`]: the manifest, the resume journal and shard merging.
+
+pub mod jobs;
+pub mod manifest;
+pub mod run;
+pub mod slug;

@@ -1,0 +1,249 @@
+//! `omg batch JOBS.toml` and the progress display shared with `omg generate`.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::{Args, ValueEnum};
+
+use omg::batch::jobs::{self, JobFile};
+use omg::batch::run::{self, Event, Options, Summary};
+use omg::species;
+
+/// Arguments of `omg batch`.
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    /// The job file (TOML: a [defaults] table and [[job]] entries; see the README).
+    #[arg(value_name = "JOBS.toml")]
+    job_file: PathBuf,
+    /// Output folder (default: the job file's `out`, else out/<job file stem>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Tasks run at once (default: the number of CPU cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run the I-th of N equal parts of the tasks, e.g. 2/8 (for render farms).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Check the job file and list the tasks and files without generating.
+    #[arg(long)]
+    dry_run: bool,
+    /// Redo every task, even those already done.
+    #[arg(long)]
+    force: bool,
+    /// Progress: a bar on a terminal (auto), JSON lines on stdout, or none.
+    #[arg(long, value_enum, default_value_t = Progress::Auto)]
+    progress: Progress,
+    /// The text model folder (default: OMG_TEXT_MODEL, then where scripts/setup.sh installs it).
+    #[arg(long)]
+    text_model: Option<PathBuf>,
+}
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Progress {
+    /// A bar with counts and ETA when stderr is a terminal; failures and a summary otherwise.
+    Auto,
+    /// One JSON event per line on stdout.
+    Json,
+    /// Nothing but errors.
+    None,
+}
+
+/// Parses `I/N` (1 ≤ I ≤ N).
+fn parse_shard(text: &str) -> anyhow::Result<(usize, usize)> {
+    let parsed = text.split_once('/').and_then(|(i, n)| {
+        Some((
+            i.trim().parse::<usize>().ok()?,
+            n.trim().parse::<usize>().ok()?,
+        ))
+    });
+    match parsed {
+        Some((i, n)) if n >= 1 && (1..=n).contains(&i) => Ok((i, n)),
+        _ => bail!("--shard {text:?}: expected I/N with 1 ≤ I ≤ N, e.g. 2/8"),
+    }
+}
+
+/// Default worker count: the machine's cores.
+pub fn default_jobs() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Runs `omg batch`.
+pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
+    let registry = species::builtin()?;
+    let file = jobs::read(&args.job_file, &registry)?;
+    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    let out = match (&args.out, &file.out) {
+        (Some(o), _) => o.clone(),
+        (None, Some(o)) => o.clone(),
+        (None, None) => {
+            let stem = args
+                .job_file
+                .file_stem()
+                .map_or("batch".into(), |s| s.to_string_lossy().into_owned());
+            PathBuf::from("out").join(stem)
+        }
+    };
+    if args.dry_run {
+        return dry_run(&file, shard, &out);
+    }
+    let jobs_n = args.jobs.unwrap_or_else(default_jobs);
+    if jobs_n == 0 {
+        bail!("--jobs 0: expected at least 1");
+    }
+    let opts = Options {
+        out,
+        jobs: jobs_n,
+        shard,
+        force: args.force,
+        text_model: args.text_model.clone(),
+        job_file: args.job_file.display().to_string(),
+        joint_map: None,
+    };
+    let summary = execute(&file, &registry, &opts, args.progress)?;
+    Ok(exit_code(&summary))
+}
+
+/// Exit status of a finished run: 1 if any task failed.
+pub fn exit_code(summary: &Summary) -> ExitCode {
+    if summary.failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+fn dry_run(
+    file: &JobFile,
+    shard: Option<(usize, usize)>,
+    out: &std::path::Path,
+) -> anyhow::Result<ExitCode> {
+    let tasks = run::selected(file, shard);
+    let mut stdout = std::io::stdout().lock();
+    writeln!(
+        stdout,
+        "{}: {} tasks{} into {}",
+        file.path.display(),
+        tasks.len(),
+        shard.map_or(String::new(), |(i, n)| format!(
+            " (shard {i}/{n} of {})",
+            file.tasks.len()
+        )),
+        out.display()
+    )?;
+    for t in tasks {
+        let files: Vec<String> = t.formats.iter().map(|f| run::file_path(t, *f)).collect();
+        writeln!(
+            stdout,
+            "{:>5}  {:?} on {} seed {}, {} s at {} fps → {}",
+            t.index,
+            t.prompt,
+            t.species.name,
+            t.seed,
+            t.seconds,
+            t.fps,
+            files.join(", ")
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `file` with `opts`, showing progress as asked.
+pub fn execute(
+    file: &JobFile,
+    registry: &[species::Species],
+    opts: &Options,
+    progress: Progress,
+) -> anyhow::Result<Summary> {
+    let bar = progress == Progress::Auto && std::io::stderr().is_terminal();
+    let state = Mutex::new(Bar {
+        start: Instant::now(),
+        total: 0,
+        finished: 0,
+        failed: 0,
+    });
+    let report = |e: &Event| match progress {
+        Progress::Json => {
+            let mut stdout = std::io::stdout().lock();
+            let _ = writeln!(stdout, "{}", serde_json::to_string(e).expect("event"));
+            let _ = stdout.flush();
+        }
+        Progress::None => {}
+        Progress::Auto => state.lock().expect("progress lock").show(e, bar),
+    };
+    let summary = run::run(file, registry, opts, &report)
+        .with_context(|| format!("batch {}", file.path.display()))?;
+    Ok(summary)
+}
+
+/// Terminal progress state.
+struct Bar {
+    start: Instant,
+    total: usize,
+    finished: usize,
+    failed: usize,
+}
+
+impl Bar {
+    fn show(&mut self, e: &Event, bar: bool) {
+        match e {
+            Event::Started { tasks, skipped } => {
+                self.total = tasks - skipped;
+                self.start = Instant::now();
+                if *skipped > 0 {
+                    eprintln!("{skipped} of {tasks} tasks already done, skipped");
+                }
+            }
+            Event::TaskStarted { .. } => {}
+            Event::TaskDone { .. } => self.finished += 1,
+            Event::TaskFailed { id, error, .. } => {
+                self.finished += 1;
+                self.failed += 1;
+                if bar {
+                    eprint!("\r\x1b[2K");
+                }
+                eprintln!("omg: task {id} failed: {error}");
+            }
+            Event::Finished {
+                done,
+                failed,
+                skipped,
+                manifest,
+            } => {
+                if bar {
+                    eprint!("\r\x1b[2K");
+                }
+                eprintln!(
+                    "{done} done, {failed} failed, {skipped} skipped in {:.1} s; manifest {}",
+                    self.start.elapsed().as_secs_f64(),
+                    manifest.display()
+                );
+                return;
+            }
+        }
+        if bar && self.total > 0 {
+            let width = 30;
+            let filled = width * self.finished / self.total;
+            let elapsed = self.start.elapsed().as_secs_f64();
+            let rate = self.finished as f64 / elapsed.max(1e-9);
+            let eta = if self.finished > 0 {
+                format!("{:.0} s", (self.total - self.finished) as f64 / rate)
+            } else {
+                "?".into()
+            };
+            eprint!(
+                "\r\x1b[2K[{}{}] {}/{} tasks, {} failed, {:.1}/s, eta {eta}",
+                "=".repeat(filled),
+                " ".repeat(width - filled),
+                self.finished,
+                self.total,
+                self.failed,
+                rate
+            );
+        }
+    }
+}

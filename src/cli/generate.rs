@@ -1,0 +1,156 @@
+//! `omg generate PROMPT --species NAME -o DIR`: one task of the batch pipeline.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::bail;
+use clap::Args;
+
+use omg::batch::jobs::{JobFile, MotionSpec, Task};
+use omg::batch::run::{self, Options};
+use omg::batch::slug;
+use omg::generate::{self, human};
+use omg::io::Format;
+use omg::species;
+use omg::text::prompt;
+
+use super::batch::{default_jobs, execute, exit_code, Progress};
+
+/// Arguments of `omg generate`.
+#[derive(Debug, Args)]
+pub struct GenerateArgs {
+    /// What the animal does, e.g. "a dog jumps over a log".
+    prompt: String,
+    /// The species to animate (`omg species` lists them).
+    #[arg(long)]
+    species: String,
+    /// Seed: different seeds pick different fitting human motions.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Duration in seconds; the clip has round(seconds × fps) frames.
+    #[arg(long, default_value_t = 6.0)]
+    seconds: f64,
+    /// Frames per second of the output.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Output formats, comma-separated: bvh, glb, usda.
+    #[arg(long, value_delimiter = ',', default_value = "bvh,glb,usda")]
+    formats: Vec<String>,
+    /// Remove the root's horizontal motion (the animal stays on the spot).
+    #[arg(long)]
+    in_place: bool,
+    /// Drive the animal with this human motion: a .bvh on a Bandai, CMU, Mixamo or SMPL-named
+    /// rig, or a (T, 22, 3) .npy of joint positions (HumanML3D layout, 20 fps).
+    #[arg(long, value_name = "FILE")]
+    human_motion: Option<PathBuf>,
+    /// A TOML file mapping the human skeleton's joints to the --human-motion file's joint names
+    /// (`Hips = "pelvis"`), for rigs with other names.
+    #[arg(long, value_name = "FILE", requires = "human_motion")]
+    joint_map: Option<PathBuf>,
+    /// Use no human motion: the text-only autoregressive rollout.
+    #[arg(long, conflicts_with = "human_motion")]
+    text_only: bool,
+    /// A checkpoint folder written by `omg train` (default: the shipped one, built in).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// The text model folder (default: OMG_TEXT_MODEL, then where scripts/setup.sh installs it).
+    #[arg(long)]
+    text_model: Option<PathBuf>,
+    /// Progress: auto, json (one JSON event per line on stdout) or none.
+    #[arg(long, value_enum, default_value_t = Progress::Auto)]
+    progress: Progress,
+    /// Output folder: <slug>-s<seed>.<ext> files and manifest.json.
+    #[arg(short, long)]
+    out: PathBuf,
+    /// Redo the files even if they are already there.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Runs `omg generate`.
+pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
+    let registry = species::builtin()?;
+    if let Some(bad) = prompt::check(&args.prompt) {
+        bail!("{bad}");
+    }
+    let species = species::lookup(&args.species, &registry).map_err(anyhow::Error::msg)?;
+    generate::check(args.seconds, args.fps)?;
+    let mut formats = Vec::new();
+    for f in &args.formats {
+        match Format::of_name(f.trim()) {
+            Some(format) if !formats.contains(&format) => formats.push(format),
+            Some(_) => {}
+            None => bail!("--formats: unknown format {f:?} (expected bvh, glb or usda)"),
+        }
+    }
+    if formats.is_empty() {
+        bail!("--formats is empty (expected some of bvh, glb, usda)");
+    }
+    if let Some(c) = &args.checkpoint {
+        if !c.join("model.safetensors").is_file() {
+            bail!(
+                "--checkpoint {}: no model.safetensors there (expected a folder `omg train` wrote)",
+                c.display()
+            );
+        }
+    }
+    let motion = match (&args.human_motion, args.text_only) {
+        (Some(p), _) => {
+            if !p.is_file() {
+                bail!(
+                    "--human-motion {}: no such file (expected a .bvh or .npy file)",
+                    p.display()
+                );
+            }
+            MotionSpec::File(p.clone())
+        }
+        (None, true) => MotionSpec::TextOnly,
+        (None, false) => MotionSpec::Library,
+    };
+    let joint_map = args
+        .joint_map
+        .as_deref()
+        .map(human::read_joint_map)
+        .transpose()?;
+    let slug = slug::slugs(std::slice::from_ref(&args.prompt))
+        .map_err(|(_, m)| anyhow::anyhow!(m))?
+        .remove(0);
+    let task = Task {
+        index: 0,
+        id: format!("{slug}-s{}", args.seed),
+        job: "generate".into(),
+        prompt: args.prompt.clone(),
+        species,
+        seed: args.seed,
+        seconds: args.seconds,
+        fps: args.fps,
+        formats,
+        in_place: args.in_place,
+        checkpoint: args.checkpoint.clone(),
+        motion,
+    };
+    let file = JobFile {
+        path: PathBuf::from("<command line>"),
+        out: Some(args.out.clone()),
+        tasks: vec![task],
+    };
+    let opts = Options {
+        out: args.out.clone(),
+        jobs: default_jobs(),
+        shard: None,
+        force: args.force,
+        text_model: args.text_model.clone(),
+        job_file: "<command line>".into(),
+        joint_map,
+    };
+    let summary = execute(&file, &registry, &opts, args.progress)?;
+    if args.progress != Progress::Json {
+        for f in &file.tasks[0].formats {
+            let path = args.out.join(run::file_path(&file.tasks[0], *f));
+            if summary.failed == 0 {
+                println!("{}", path.display());
+            }
+        }
+    }
+    Ok(exit_code(&summary))
+}

@@ -1,0 +1,331 @@
+//! Text → animal motion with a trained checkpoint (paper §3.2, "Inference").
+//!
+//! A human motion that fits the prompt (retrieved from the checkpoint's library by the prompt's
+//! human version, or the user's own) is encoded by E_h, translated by the animal D_t under the
+//! animal prompt, and decoded by the animal decoder on the species' bone offsets. Without a
+//! fitting human motion the animal D_t rolls out from the text alone. Then post-processing:
+//! exact length, feet on the floor, optional in-place root, output frame rate.
+//!
+//! - [`checkpoint`]: the network, statistics, skeletons and library of a checkpoint.
+//! - [`retrieval`]: ranking the human motion library against a prompt.
+//! - [`human`]: a user's human motion file onto the checkpoint's human skeleton.
+//! - [`post`]: post-processing.
+
+pub mod checkpoint;
+pub mod human;
+pub mod post;
+pub mod retrieval;
+
+use std::sync::Arc;
+
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+use crate::data::canonical;
+use crate::error::{Error, Result};
+use crate::model::autoencoder::POOL;
+use crate::motion::{Clip, Skeleton};
+use crate::species::Species;
+use crate::text::prompt;
+use crate::train::batch::{normalised, offsets_of, Rng};
+use crate::train::ce;
+use crate::train::evaluate::unpack;
+
+use checkpoint::Checkpoint;
+
+/// Longest allowed clip, seconds.
+pub const MAX_SECONDS: f64 = 600.0;
+
+/// Highest allowed frame rate.
+pub const MAX_FPS: f64 = 240.0;
+
+/// Where the human motion comes from.
+#[derive(Clone, Debug)]
+pub enum Motion {
+    /// The best matches in the checkpoint's library, one picked among the top
+    /// [`retrieval::TOP_K`] with the seed.
+    Library,
+    /// The animal D_t rolled out from text alone.
+    TextOnly,
+    /// The user's motion (a canonical 20 fps clip on the checkpoint's human skeleton) and the
+    /// path it came from.
+    Clip(Arc<Clip>, String),
+}
+
+/// One generation.
+#[derive(Clone, Debug)]
+pub struct Request {
+    /// The prompt as given.
+    pub prompt: String,
+    /// The species to animate.
+    pub species: Species,
+    /// Seed of the choice among the best matching human motions.
+    pub seed: u64,
+    /// Duration, seconds; the clip has `round(seconds × fps)` frames.
+    pub seconds: f64,
+    /// Output frame rate.
+    pub fps: f64,
+    /// Remove the root's horizontal motion.
+    pub in_place: bool,
+    /// The human motion source.
+    pub motion: Motion,
+}
+
+impl Request {
+    /// Frames of the output clip.
+    pub fn frames(&self) -> usize {
+        ((self.seconds * self.fps).round() as usize).max(1)
+    }
+}
+
+/// The texts a request embeds.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Texts {
+    /// The prompt as used for the species (its subject rewritten to the species).
+    pub animal: String,
+    /// Its human version, to retrieve human motion by.
+    pub human: String,
+}
+
+/// The prompt for `species` and its human version.
+pub fn texts(prompt_text: &str, species: &Species, registry: &[Species]) -> Texts {
+    let animal = prompt::for_species(prompt_text, species, registry);
+    let human = prompt::to_human(&animal, "person", registry);
+    Texts { animal, human }
+}
+
+/// The human motion a generation used, as the manifest records it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Source {
+    /// A library window.
+    Library {
+        /// Its dataset window id.
+        id: String,
+        /// Its caption that matched best.
+        caption: String,
+        /// Cosine similarity of that caption to the prompt's human version.
+        similarity: f32,
+        /// Its place among the matches (0 = best), chosen by the seed.
+        rank: usize,
+        /// First frame used (20 fps).
+        start_frame: usize,
+    },
+    /// The user's file.
+    File {
+        /// Its path as given.
+        path: String,
+    },
+    /// No human motion: D_t rolled out from the text.
+    TextOnly {
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A generated clip on a species' skeleton.
+pub struct Generated {
+    /// The species' skeleton.
+    pub skeleton: Skeleton,
+    /// The clip, at the requested fps and length.
+    pub clip: Clip,
+    /// The human motion used.
+    pub source: Source,
+    /// Times the model's motion was repeated to reach the duration.
+    pub repeats: usize,
+}
+
+/// Checks a request's numbers.
+pub fn check(seconds: f64, fps: f64) -> Result<()> {
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_SECONDS) {
+        return Err(Error::Argument(format!(
+            "seconds {seconds} is out of range (expected more than 0 and at most {MAX_SECONDS})"
+        )));
+    }
+    if !(fps.is_finite() && fps >= 1.0 && fps <= MAX_FPS) {
+        return Err(Error::Argument(format!(
+            "fps {fps} is out of range (expected 1 to {MAX_FPS})"
+        )));
+    }
+    Ok(())
+}
+
+/// Generates `req` with `ck`; `animal_text` and `human_text` are the embeddings of
+/// [`texts`]' two strings.
+pub fn generate(
+    ck: &Checkpoint,
+    req: &Request,
+    animal_text: &[f32],
+    human_text: &[f32],
+) -> Result<Generated> {
+    check(req.seconds, req.fps)?;
+    let skeleton = req.species.skeleton()?;
+    if skeleton.len() != ck.animal.skeleton.len() {
+        return Err(Error::Argument(format!(
+            "species '{}' has {} joints but the checkpoint's animal skeleton has {}",
+            req.species.name,
+            skeleton.len(),
+            ck.animal.skeleton.len()
+        )));
+    }
+    let out_frames = req.frames();
+    let need = post::frames_needed(out_frames, req.fps, canonical::FPS);
+    let max = ck.config.model.max_frames / POOL * POOL;
+    let want = need.min(max);
+    let dev = Device::Cpu;
+    let net = &ck.net;
+    let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), &dev).map_err(ce)?;
+    let fz = ck.config.model.latent_dim;
+    let (z_a, frames, source) = match &req.motion {
+        Motion::TextOnly => {
+            let l = want.div_ceil(POOL);
+            let z = rollout(ck, &text, l, req.seed)?;
+            let reason = "text-only requested".to_string();
+            (z, want, Source::TextOnly { reason })
+        }
+        Motion::Library => {
+            let ranked = ck.library.rank(human_text, want);
+            match ranked.first() {
+                Some(best) if best.similarity >= retrieval::MIN_SIMILARITY => {
+                    let k = ranked
+                        .iter()
+                        .take(retrieval::TOP_K)
+                        .take_while(|m| {
+                            m.similarity >= retrieval::MIN_SIMILARITY
+                                && m.similarity >= best.similarity - retrieval::CLOSE
+                        })
+                        .count();
+                    // Seeds 0..k pick the matches in order (seed 0 the best); further seeds
+                    // also start the motion at a seeded latent frame when it is long enough.
+                    let rank = (req.seed % k as u64) as usize;
+                    let m = &ranked[rank];
+                    let entry = &ck.library.entries[m.entry];
+                    let l = entry.latent_frames.min(want.div_ceil(POOL));
+                    let start = if req.seed >= k as u64 {
+                        Rng(req.seed).below(entry.latent_frames - l + 1)
+                    } else {
+                        0
+                    };
+                    let latent =
+                        ck.library.latent(m.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
+                    let z_h = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
+                    let z = translate(ck, &text, &z_h)?;
+                    let source = Source::Library {
+                        id: entry.id.clone(),
+                        caption: m.caption.clone(),
+                        similarity: m.similarity,
+                        rank,
+                        start_frame: start * POOL,
+                    };
+                    let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
+                    (z, valid.min(want).max(1), source)
+                }
+                best => {
+                    let l = want.div_ceil(POOL);
+                    let z = rollout(ck, &text, l, req.seed)?;
+                    let reason = match best {
+                        Some(b) => format!(
+                            "no library motion fits (best similarity {:.3} < {})",
+                            b.similarity,
+                            retrieval::MIN_SIMILARITY
+                        ),
+                        None => "the library is empty".into(),
+                    };
+                    (z, want, Source::TextOnly { reason })
+                }
+            }
+        }
+        Motion::Clip(clip, path) => {
+            let frames = clip.frames().min(want);
+            let t = frames.div_ceil(POOL) * POOL;
+            let slots = ck.human.skeleton.len() + 1;
+            let mut x = normalised(clip, &ck.human_stats.mean, &ck.human_stats.std);
+            x.truncate(frames * slots * 6);
+            x.resize(t * slots * 6, 0.0);
+            let mut mask = vec![0f32; t];
+            mask[..frames].iter_mut().for_each(|m| *m = 1.0);
+            let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
+            let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
+            let offsets = Tensor::from_vec(offsets_of(&ck.human.skeleton), (1, slots, 3), &dev)
+                .map_err(ce)?;
+            let c = net.human.ae.encode_offsets(&offsets).map_err(ce)?;
+            let (z_h, _) = net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
+            let z = translate(ck, &text, &z_h)?;
+            (z, frames, Source::File { path: path.clone() })
+        }
+    };
+    let clip = decode(ck, &skeleton, &z_a, frames)?;
+    let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
+    let clip = post::resample_exact(&clip, req.fps, out_frames)?;
+    let mut clip = post::ground(&skeleton, &clip);
+    if req.in_place {
+        clip = post::in_place(&clip);
+    }
+    Ok(Generated {
+        skeleton,
+        clip,
+        source,
+        repeats,
+    })
+}
+
+/// Relative size of the seeded noise in a text-only rollout (seed 0 adds none).
+pub const ROLLOUT_NOISE: f64 = 0.1;
+
+/// The text-only rollout of `l` latent frames; seeds other than 0 add Gaussian noise of
+/// [`ROLLOUT_NOISE`] × the latent's scale (the library's RMS) to each frame fed back.
+fn rollout(ck: &Checkpoint, text: &Tensor, l: usize, seed: u64) -> Result<Tensor> {
+    let width = 7 * ck.config.model.latent_dim;
+    let scale = ROLLOUT_NOISE * ck.library.latent_rms() as f64;
+    let rng = std::cell::RefCell::new(Rng(seed));
+    let noise = |_k: usize| -> candle_core::Result<Option<Tensor>> {
+        if seed == 0 {
+            return Ok(None);
+        }
+        let mut r = rng.borrow_mut();
+        let values: Vec<f32> = (0..width)
+            .map(|_| (gaussian(&mut r) * scale) as f32)
+            .collect();
+        Tensor::from_vec(values, (1, 1, width), &Device::Cpu).map(Some)
+    };
+    let z = ck
+        .net
+        .animal
+        .text
+        .rollout_noisy(text, l, noise)
+        .map_err(ce)?;
+    let fz = ck.config.model.latent_dim;
+    z.reshape((1, l, 7, fz)).map_err(ce)
+}
+
+/// A standard normal sample (Box–Muller).
+fn gaussian(rng: &mut Rng) -> f64 {
+    let u = ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+    let v = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// The animal latent of human latent `z_h` `(1, L, 7, f_z)` under `text` `(1, 384)`.
+fn translate(ck: &Checkpoint, text: &Tensor, z_h: &Tensor) -> Result<Tensor> {
+    let l = z_h.dim(1).map_err(ce)?;
+    let mask = Tensor::ones((1, l), candle_core::DType::F32, &Device::Cpu).map_err(ce)?;
+    ck.net.animal.text.forward(text, z_h, &mask).map_err(ce)
+}
+
+/// The first `frames` frames of animal latent `z` decoded on `skeleton`'s offsets, at 20 fps.
+fn decode(ck: &Checkpoint, skeleton: &Skeleton, z: &Tensor, frames: usize) -> Result<Clip> {
+    let dev = Device::Cpu;
+    let l = z.dim(1).map_err(ce)?;
+    let t = l * POOL;
+    let slots = skeleton.len() + 1;
+    let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), &dev).map_err(ce)?;
+    let ae = &ck.net.animal.ae;
+    let c = ae.encode_offsets(&offsets).map_err(ce)?;
+    let mut mask = vec![0f32; t];
+    mask[..frames.min(t)].iter_mut().for_each(|m| *m = 1.0);
+    let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
+    let y = ae.decode(z, &c, &mt).map_err(ce)?.squeeze(0).map_err(ce)?;
+    let y: Vec<Vec<Vec<f32>>> = y.to_vec3().map_err(ce)?;
+    let s = &ck.animal_stats;
+    unpack(&y[..frames.min(t)], &s.mean, &s.std)
+}

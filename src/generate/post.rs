@@ -1,0 +1,152 @@
+//! Post-processing of a generated clip: exact length (looping with a cross-fade when the model's
+//! motion is shorter), feet on the floor, root motion kept or removed, and the output frame rate.
+
+use glam::DVec3;
+
+use crate::data::canonical;
+use crate::error::{Error, Result};
+use crate::motion::rotation::slerp;
+use crate::motion::{Clip, Skeleton};
+
+/// Frames of a cross-fade where a loop joins itself.
+pub const BLEND_FRAMES: usize = 8;
+
+/// `clip` cut or extended to exactly `frames` frames. A shorter clip repeats: each repeat turned
+/// and moved so its first frame continues the heading and place of the frame it joins, the two
+/// blended over [`BLEND_FRAMES`] (slerp of rotations, lerp of the root). Returns the clip and
+/// the number of repeats added.
+pub fn fit_length(skeleton: &Skeleton, clip: &Clip, frames: usize) -> Result<(Clip, usize)> {
+    let n = clip.frames();
+    if n == 0 || frames == 0 {
+        return Err(Error::Clip("cannot fit an empty clip".into()));
+    }
+    let joints = clip.joint_count();
+    let blend = BLEND_FRAMES.min(n / 4);
+    let mut root: Vec<DVec3> = clip.root_translation().to_vec();
+    let mut rot = clip.rotations().to_vec();
+    let mut repeats = 0;
+    while root.len() < frames {
+        let join = root.len() - blend;
+        let so_far = Clip::new(clip.fps(), joints, root.clone(), rot.clone())?;
+        let yaw = canonical::frame_heading(skeleton, &so_far, join)?
+            - canonical::frame_heading(skeleton, clip, 0)?;
+        let turned = canonical::move_clip(clip, yaw, DVec3::ZERO);
+        let start = turned.root_translation()[0];
+        let shift = DVec3::new(root[join].x - start.x, 0.0, root[join].z - start.z);
+        let next = canonical::move_clip(&turned, 0.0, shift);
+        for k in 0..blend {
+            let w = (k + 1) as f64 / (blend + 1) as f64;
+            let f = join + k;
+            root[f] = root[f].lerp(next.root_translation()[k], w);
+            for j in 0..joints {
+                rot[f * joints + j] = slerp(rot[f * joints + j], next.pose(k)[j], w);
+            }
+        }
+        root.extend_from_slice(&next.root_translation()[blend..]);
+        rot.extend_from_slice(&next.rotations()[blend * joints..]);
+        repeats += 1;
+    }
+    root.truncate(frames);
+    rot.truncate(frames * joints);
+    Ok((Clip::new(clip.fps(), joints, root, rot)?, repeats))
+}
+
+/// `clip` with its feet on the floor: moved up or down so the 10th percentile of the per-frame
+/// lowest contact joint is at y = 0, then lifted on each frame where a contact would still be
+/// below it.
+pub fn ground(skeleton: &Skeleton, clip: &Clip) -> Clip {
+    let lows = canonical::lowest_contacts(skeleton, clip);
+    let mut sorted = lows.clone();
+    sorted.sort_by(f64::total_cmp);
+    let floor = sorted[sorted.len() / 10];
+    let root = clip
+        .root_translation()
+        .iter()
+        .zip(&lows)
+        .map(|(t, low)| {
+            let y = t.y - floor;
+            DVec3::new(t.x, y + (floor - low).max(0.0), t.z)
+        })
+        .collect();
+    with_root(clip, root)
+}
+
+/// `clip` with the root's horizontal motion removed (height kept).
+pub fn in_place(clip: &Clip) -> Clip {
+    let root = clip
+        .root_translation()
+        .iter()
+        .map(|t| DVec3::new(0.0, t.y, 0.0))
+        .collect();
+    with_root(clip, root)
+}
+
+fn with_root(clip: &Clip, root: Vec<DVec3>) -> Clip {
+    Clip::from_parts(
+        clip.fps(),
+        clip.joint_count(),
+        root,
+        clip.rotations().to_vec(),
+        clip.animated_offsets().to_vec(),
+    )
+}
+
+/// Source frames at `from` fps needed to cover `frames` frames at `fps`.
+pub fn frames_needed(frames: usize, fps: f64, from: f64) -> usize {
+    if frames <= 1 {
+        return frames;
+    }
+    ((frames - 1) as f64 * from / fps - 1e-9).ceil() as usize + 1
+}
+
+/// Exactly `frames` frames of `clip` at `fps`: frame `i` samples the source at `i / fps` seconds
+/// (slerp of rotations, lerp of translations), holding the last frame past its end.
+pub fn resample_exact(clip: &Clip, fps: f64, frames: usize) -> Result<Clip> {
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(Error::Argument(format!(
+            "fps must be a positive number, got {fps}"
+        )));
+    }
+    let n = clip.frames();
+    let joints = clip.joint_count();
+    let mut root = Vec::with_capacity(frames);
+    let mut rot = Vec::with_capacity(frames * joints);
+    for i in 0..frames {
+        let src = i as f64 * clip.fps() / fps;
+        let k = (src.floor() as usize).min(n - 1);
+        let next = (k + 1).min(n - 1);
+        let a = (src - k as f64).clamp(0.0, 1.0);
+        root.push(clip.root_translation()[k].lerp(clip.root_translation()[next], a));
+        let (p0, p1) = (clip.pose(k), clip.pose(next));
+        rot.extend(p0.iter().zip(p1).map(|(q0, q1)| slerp(*q0, *q1, a)));
+    }
+    Clip::new(fps, joints, root, rot)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+
+    fn line(frames: usize) -> Clip {
+        let root = (0..frames)
+            .map(|i| DVec3::new(0.0, 1.0, 0.1 * i as f64))
+            .collect();
+        Clip::new(20.0, 1, root, vec![DQuat::IDENTITY; frames]).unwrap()
+    }
+
+    #[test]
+    fn exact_resampling_gives_the_asked_frames() {
+        let c = line(21);
+        for (fps, frames) in [(30.0, 31), (24.0, 25), (60.0, 61), (20.0, 21), (12.5, 13)] {
+            let r = resample_exact(&c, fps, frames).unwrap();
+            assert_eq!(r.frames(), frames);
+            assert_eq!(r.fps(), fps);
+            let end = r.root_translation()[frames - 1].z;
+            assert!((end - 2.0).abs() < 1e-9, "{fps}: ends at {end}");
+        }
+        assert_eq!(frames_needed(180, 30.0, 20.0), 121);
+        assert_eq!(frames_needed(181, 30.0, 20.0), 121);
+        assert_eq!(frames_needed(182, 30.0, 20.0), 122);
+    }
+}

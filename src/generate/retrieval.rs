@@ -1,0 +1,152 @@
+//! Retrieval from the human motion library (paper §3.2, "Inference"): the human motions whose
+//! captions best match a prompt's human version, as E_h latents.
+
+use std::path::Path;
+
+use candle_core::Device;
+
+use crate::error::{Error, Result};
+use crate::train::library::Entry;
+
+/// How many of the best matches a seed chooses among.
+pub const TOP_K: usize = 4;
+
+/// Below this cosine similarity no library motion fits the prompt, and generation falls back to
+/// the text-only rollout. With all-MiniLM-L6-v2, "a person jumps" scores 0.53 against the best
+/// caption of the Bandai library ("a human kicks forward"), "a person walks slowly and sniffs
+/// the ground" 0.55 against "a person walks ahead wearily".
+pub const MIN_SIMILARITY: f32 = 0.55;
+
+/// Matches further than this below the best are not among the seed's choices.
+pub const CLOSE: f32 = 0.1;
+
+/// The human motion library of a checkpoint.
+pub struct Library {
+    /// Windows with their captions.
+    pub entries: Vec<Entry>,
+    /// Caption embeddings, `captions × dim`, row-major.
+    embeddings: Vec<f32>,
+    /// Width of an embedding.
+    dim: usize,
+    /// Latents, `latent frames × 7 × latent_dim`, row-major.
+    latents: Vec<f32>,
+    /// Width of a primal slot of the latent.
+    latent_dim: usize,
+    /// Root mean square of the latents.
+    rms: f32,
+}
+
+/// One library window ranked against a query.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Match {
+    /// Index into [`Library::entries`].
+    pub entry: usize,
+    /// Its best-matching caption.
+    pub caption: String,
+    /// Cosine similarity of that caption to the query.
+    pub similarity: f32,
+}
+
+impl Library {
+    /// A library from the bytes of `human-library.json` and `human-library.safetensors`.
+    pub fn parse(
+        json: &[u8],
+        json_path: &Path,
+        tensors: &[u8],
+        tensors_path: &Path,
+        latent_dim: usize,
+    ) -> Result<Library> {
+        let entries: Vec<Entry> = serde_json::from_slice(json)
+            .map_err(|e| Error::invalid(json_path, format!("bad library index: {e}")))?;
+        let map = candle_core::safetensors::load_buffer(tensors, &Device::Cpu)
+            .map_err(|e| Error::invalid(tensors_path, format!("not a safetensors file: {e}")))?;
+        let get = |name: &str| -> Result<(Vec<usize>, Vec<f32>)> {
+            let t = map
+                .get(name)
+                .ok_or_else(|| Error::invalid(tensors_path, format!("no tensor '{name}'")))?;
+            let v = t
+                .flatten_all()
+                .and_then(|t| t.to_vec1())
+                .map_err(|e| Error::invalid(tensors_path, format!("'{name}': {e}")))?;
+            Ok((t.dims().to_vec(), v))
+        };
+        let (edims, embeddings) = get("embeddings")?;
+        let (ldims, latents) = get("latents")?;
+        if ldims.len() != 3 || ldims[1] != 7 || ldims[2] != latent_dim || edims.len() != 2 {
+            return Err(Error::invalid(
+                tensors_path,
+                format!(
+                    "latents {ldims:?} / embeddings {edims:?} do not fit a latent of 7 × {latent_dim}"
+                ),
+            ));
+        }
+        for e in &entries {
+            if e.offset + e.latent_frames > ldims[0] || e.rows.iter().any(|&r| r >= edims[0]) {
+                return Err(Error::invalid(
+                    json_path,
+                    format!("entry '{}' points outside the library tensors", e.id),
+                ));
+            }
+        }
+        let n = latents.len().max(1) as f64;
+        let rms = (latents.iter().map(|v| (*v as f64).powi(2)).sum::<f64>() / n).sqrt() as f32;
+        Ok(Library {
+            rms,
+            entries,
+            embeddings,
+            dim: edims[1],
+            latents,
+            latent_dim,
+        })
+    }
+
+    /// Every entry ranked by the similarity of its best caption to `query` (a unit vector),
+    /// best first; ties keep library order. Entries shorter than `frames` (20 fps) lose
+    /// 0.1 × the missing fraction, so long enough motions win over equally fitting short ones.
+    pub fn rank(&self, query: &[f32], frames: usize) -> Vec<Match> {
+        let mut out: Vec<(f32, Match)> = self
+            .entries
+            .iter()
+            .enumerate()
+            .filter_map(|(i, e)| {
+                let (row, sim) = e
+                    .rows
+                    .iter()
+                    .map(|&r| (r, self.similarity(r, query)))
+                    .fold(None, |best: Option<(usize, f32)>, (r, s)| match best {
+                        Some((_, b)) if b >= s => best,
+                        _ => Some((r, s)),
+                    })?;
+                let caption = e.captions[e.rows.iter().position(|&r| r == row)?].clone();
+                let short = frames.saturating_sub(e.frames) as f32 / frames.max(1) as f32;
+                Some((
+                    sim - 0.1 * short,
+                    Match {
+                        entry: i,
+                        caption,
+                        similarity: sim,
+                    },
+                ))
+            })
+            .collect();
+        out.sort_by(|a, b| b.0.total_cmp(&a.0));
+        out.into_iter().map(|(_, m)| m).collect()
+    }
+
+    fn similarity(&self, row: usize, query: &[f32]) -> f32 {
+        let e = &self.embeddings[row * self.dim..(row + 1) * self.dim];
+        e.iter().zip(query).map(|(a, b)| a * b).sum()
+    }
+
+    /// Root mean square of all latent values (the latent's scale).
+    pub fn latent_rms(&self) -> f32 {
+        self.rms
+    }
+
+    /// The latent of entry `i`: `latent_frames × 7 × latent_dim` floats.
+    pub fn latent(&self, i: usize) -> &[f32] {
+        let e = &self.entries[i];
+        let frame = 7 * self.latent_dim;
+        &self.latents[e.offset * frame..(e.offset + e.latent_frames) * frame]
+    }
+}

@@ -1,0 +1,510 @@
+//! `omg generate` and `omg batch` through the real binary with the shipped checkpoint: files and
+//! manifest, exact frame counts, feet on the floor, determinism across `--jobs`, resume after a
+//! kill, shards and their merge, failures that spare other tasks, safe file names, and job-file
+//! errors with line and column. Needs the text model (skipped with a reason otherwise).
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use omg::batch::manifest::Manifest;
+use omg::data::canonical;
+use omg::io::bvh;
+use omg::motion::fk;
+
+use super::util::{data_dir, have_text_model, omg, scratch, text, tree};
+
+fn write(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+fn batch(jobs: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "batch",
+        jobs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    omg(&args)
+}
+
+const SMALL: &str = r#"
+[defaults]
+seconds = 2
+fps = 24
+formats = ["bvh", "glb"]
+seeds = [0, 1]
+
+[[job]]
+name = "walks"
+prompts = ["a dog walks forward", "a dog sits down"]
+species = ["dog", "horse"]
+
+[[job]]
+name = "cats"
+seconds = 1.5
+fps = 30
+formats = ["usda"]
+in_place = true
+prompts = ["a cat runs fast"]
+species = ["cat"]
+seeds = [3]
+"#;
+
+#[test]
+fn generate_writes_files_of_the_asked_length_on_the_floor() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    for (seconds, fps, frames) in [("2.5", "24", 60usize), ("12", "25", 300)] {
+        let out = dir.path().join(format!("g{fps}"));
+        let r = omg(&[
+            "generate",
+            "a dog trots forward",
+            "--species",
+            "wolf",
+            "--seconds",
+            seconds,
+            "--fps",
+            fps,
+            "--seed",
+            "5",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(r.status.success(), "{}", text(&r));
+        let m = Manifest::read(&out.join("manifest.json")).unwrap();
+        let t = &m.tasks[0];
+        assert_eq!((t.frames, t.species.as_str(), t.seed), (frames, "wolf", 5));
+        assert_eq!(t.files.len(), 3);
+        for f in &t.files {
+            let bytes = std::fs::read(out.join(&f.path)).unwrap();
+            assert_eq!(omg::batch::manifest::sha256(&bytes), f.sha256);
+        }
+        let file = bvh::read(&out.join(&t.files[0].path), Default::default()).unwrap();
+        assert_eq!(file.clip.frames(), frames);
+        assert!((file.clip.fps() - fps.parse::<f64>().unwrap()).abs() < 1e-6);
+        let skel = omg::species::find("wolf").unwrap().skeleton().unwrap();
+        let lows = canonical::lowest_contacts(&skel, &file.clip.scaled(1.0));
+        let lowest = lows.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(lowest > -1e-4, "a paw is {lowest} m below the floor");
+        let positions = fk::positions(&file.skeleton, &file.clip);
+        let n = file.skeleton.len();
+        let moved = (1..frames)
+            .map(|f| positions[f * n + 7].distance(positions[7]))
+            .fold(0.0, f64::max);
+        assert!(moved > 0.01, "joint 7 never moves more than {moved} m");
+        if frames == 300 {
+            assert!(t.repeats >= 1, "12 s is longer than the model's window");
+        }
+    }
+}
+
+#[test]
+fn batch_is_deterministic_across_jobs_and_resumes_and_shards() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let jobs = write(dir.path(), "jobs.toml", SMALL);
+    let one = dir.path().join("one");
+    let two = dir.path().join("two");
+    let r = batch(&jobs, &one, &["--jobs", "1"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let r = batch(&jobs, &two, &["--jobs", "2"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let a = tree(&one);
+    assert_eq!(
+        a.len(),
+        2 * 2 * 2 * 2 + 1 + 1,
+        "{:?}",
+        a.keys().collect::<Vec<_>>()
+    );
+    assert!(a.contains_key("walks/horse/a-dog-sits-down-s1.glb"));
+    assert!(a.contains_key("cats/cat/a-cat-runs-fast-s3.usda"));
+    assert!(a == tree(&two), "--jobs 1 and --jobs 2 differ");
+    let m = Manifest::read(&one.join("manifest.json")).unwrap();
+    assert_eq!(m.tasks.len(), 9);
+    let cat = m.tasks.iter().find(|t| t.species == "cat").unwrap();
+    assert_eq!((cat.frames, cat.in_place), (45, true));
+
+    // A second run skips everything and leaves the bytes as they were.
+    let r = batch(&jobs, &one, &["--progress", "json"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let events = String::from_utf8_lossy(&r.stdout).to_string();
+    assert!(events.contains("\"skipped\":9"), "{events}");
+    assert!(a == tree(&one));
+    // A damaged file is redone.
+    std::fs::write(one.join("walks/dog/a-dog-walks-forward-s0.bvh"), b"broken").unwrap();
+    let r = batch(&jobs, &one, &["--progress", "json"]);
+    assert!(
+        String::from_utf8_lossy(&r.stdout).contains("\"skipped\":8"),
+        "{}",
+        text(&r)
+    );
+    assert!(a == tree(&one));
+
+    // Shards into one folder, merged, equal the full run.
+    let sharded = dir.path().join("sharded");
+    for i in 1..=3 {
+        let r = batch(&jobs, &sharded, &["--shard", &format!("{i}/3")]);
+        assert!(r.status.success(), "{}", text(&r));
+    }
+    let parts: Vec<String> = (1..=3)
+        .map(|i| {
+            sharded
+                .join(format!("manifest.shard-{i}-of-3.json"))
+                .display()
+                .to_string()
+        })
+        .collect();
+    let merged = sharded.join("manifest.json");
+    let mut args = vec!["manifest", "merge"];
+    args.extend(parts.iter().map(String::as_str));
+    args.extend(["-o", merged.to_str().unwrap()]);
+    let r = omg(&args);
+    assert!(r.status.success(), "{}", text(&r));
+    let mut b = tree(&sharded);
+    for i in 1..=3 {
+        b.remove(&format!("manifest.shard-{i}-of-3.json"));
+    }
+    assert!(a == b, "shards ∪ merge differ from one run");
+    // A missing shard is an error.
+    let r = omg(&[
+        "manifest",
+        "merge",
+        &parts[0],
+        "-o",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("a shard is missing"));
+}
+
+#[test]
+fn a_killed_batch_resumes_to_the_same_result() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let jobs = write(
+        dir.path(),
+        "jobs.toml",
+        r#"
+[defaults]
+seconds = 3
+seeds = [0, 1, 2, 3, 4, 5]
+[[job]]
+name = "many"
+prompts = ["a dog walks forward", "a dog runs fast", "a dog walks backwards"]
+species = ["dog", "fox", "cat"]
+"#,
+    );
+    let full = dir.path().join("full");
+    let r = batch(&jobs, &full, &["--jobs", "1"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let killed = dir.path().join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omg"))
+        .args([
+            "batch",
+            jobs.to_str().unwrap(),
+            "--out",
+            killed.to_str().unwrap(),
+        ])
+        .args(["--jobs", "1", "--progress", "json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut done = 0;
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        if line.unwrap().contains("\"task_done\"") {
+            done += 1;
+            if done == 5 {
+                child.kill().unwrap();
+                break;
+            }
+        }
+    }
+    child.wait().unwrap();
+    assert!(
+        !killed.join("manifest.json").exists(),
+        "killed before the end"
+    );
+    let r = batch(&jobs, &killed, &["--jobs", "2", "--progress", "json"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let skipped: usize = String::from_utf8_lossy(&r.stdout)
+        .lines()
+        .find(|l| l.contains("\"started\""))
+        .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .and_then(|v| v["skipped"].as_u64())
+        .unwrap() as usize;
+    assert!(skipped >= 5, "resumed run skipped only {skipped}");
+    assert!(tree(&full) == tree(&killed), "resumed result differs");
+}
+
+#[test]
+fn a_failing_task_spares_the_others_and_exits_1() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    write(dir.path(), "broken.bvh", "HIERARCHY\nROOT Hips\n{\n");
+    let jobs = write(
+        dir.path(),
+        "jobs.toml",
+        r#"
+[defaults]
+seconds = 1
+formats = ["glb"]
+[[job]]
+name = "good"
+prompts = ["a dog walks"]
+species = ["dog"]
+[[job]]
+name = "bad"
+human_motion = "broken.bvh"
+prompts = ["a dog walks"]
+species = ["dog", "fox"]
+"#,
+    );
+    let out = dir.path().join("out");
+    let r = batch(&jobs, &out, &[]);
+    assert_eq!(r.status.code(), Some(1), "{}", text(&r));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("task bad/fox/a-dog-walks-s0 failed") && err.contains("broken.bvh"),
+        "{err}"
+    );
+    let m = Manifest::read(&out.join("manifest.json")).unwrap();
+    let status: Vec<_> = m.tasks.iter().map(|t| format!("{:?}", t.status)).collect();
+    assert_eq!(status, ["Done", "Failed", "Failed"]);
+    assert!(out.join("good/dog/a-dog-walks-s0.glb").is_file());
+    assert!(!out.join("bad").exists());
+}
+
+#[test]
+fn prompts_never_make_paths_outside_the_output_folder() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let long = "a dog walks ".repeat(40);
+    let jobs = write(
+        dir.path(),
+        "jobs.toml",
+        &format!(
+            r#"
+[defaults]
+seconds = 1
+formats = ["bvh"]
+[[job]]
+name = "names"
+prompts = ["../../escape a dog walks", "/etc/passwd dog", "C:\\dog runs", "{long}", "犬が歩く", "un chien marche à côté"]
+species = ["dog"]
+"#
+        ),
+    );
+    let out = dir.path().join("out");
+    let r = batch(&jobs, &out, &[]);
+    assert!(r.status.success(), "{}", text(&r));
+    let files = tree(&out);
+    assert_eq!(files.len(), 7, "{:?}", files.keys().collect::<Vec<_>>());
+    for name in files.keys().filter(|k| k.ends_with(".bvh")) {
+        let stem = name.strip_prefix("names/dog/").expect("inside names/dog");
+        assert!(stem.len() <= 70, "{stem}");
+        assert!(
+            stem.chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '.'),
+            "{stem}"
+        );
+    }
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        2,
+        "only jobs.toml and out/"
+    );
+}
+
+#[test]
+fn bad_job_files_name_line_and_column_and_write_nothing() {
+    let dir = scratch();
+    let cases: [(&str, &str, &str); 9] = [
+        (
+            "[defaults]\nfsp = 30\n[[job]]\nname='a'\nprompts=['x']\nspecies=['dog']\n",
+            ":2:1:",
+            "unknown field `fsp`",
+        ),
+        (
+            "[[job]]\nname = 'a'\nprompts = ['a dog walks']\nspecies = ['dgo']\n",
+            ":4:12:",
+            "did you mean 'dog'",
+        ),
+        (
+            "[[job]]\nname = 'a'\nprompts = ['  ']\nspecies = ['dog']\n",
+            ":3:12:",
+            "prompt is empty",
+        ),
+        (
+            "[[job]]\nname = 'a'\nprompts = [\"x\\u0000y\"]\nspecies = ['dog']\n",
+            ":3:12:",
+            "control character",
+        ),
+        (
+            "[defaults]\nseconds = -1\n[[job]]\nname = 'a'\nprompts = ['x']\nspecies = ['dog']\n",
+            ":2:11:",
+            "seconds = -1",
+        ),
+        (
+            "[defaults]\nfps = 'fast'\n[[job]]\nname = 'a'\nprompts = ['x']\nspecies = ['dog']\n",
+            ":2:7:",
+            "expected f64",
+        ),
+        (
+            "[[job]]\nname = '../up'\nprompts = ['x']\nspecies = ['dog']\n",
+            ":2:8:",
+            "not a plain folder name",
+        ),
+        (
+            "[[job]]\nname = 'a'\nprompts = ['x']\nspecies = ['dog']\nseeds = [-1]\n",
+            ":5:10:",
+            "-1",
+        ),
+        (
+            "[[job]]\nname = 'a'\nprompts = []\nspecies = ['dog']\n",
+            ":3:11:",
+            "has no prompts",
+        ),
+    ];
+    for (i, (body, at, what)) in cases.iter().enumerate() {
+        let jobs = write(dir.path(), &format!("bad{i}.toml"), body);
+        let out = dir.path().join(format!("out{i}"));
+        let r = batch(&jobs, &out, &[]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "case {i}: {}", text(&r));
+        assert!(
+            err.contains(&format!("bad{i}.toml{at}")),
+            "case {i}: want {at}: {err}"
+        );
+        assert!(err.contains(what), "case {i}: want {what:?}: {err}");
+        assert!(!out.exists(), "case {i} wrote output");
+    }
+}
+
+#[test]
+fn human_motion_files_drive_the_animal() {
+    let Some(data) = data_dir() else { return };
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let cmu = data.join("human-cmu/01_01.bvh");
+    let bandai = std::fs::read_dir(data.join("human-bandai"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.is_dir())
+        .and_then(|d| {
+            std::fs::read_dir(d)
+                .unwrap()
+                .flatten()
+                .map(|e| e.path())
+                .find(|p| p.extension().is_some_and(|x| x == "bvh"))
+        })
+        .expect("a Bandai BVH");
+    // An SMPL-22 position array made from the CMU clip's joints.
+    let file = bvh::read(&cmu, Default::default()).unwrap();
+    let names = [
+        "Hips",
+        "LeftUpLeg",
+        "RightUpLeg",
+        "LowerBack",
+        "LeftLeg",
+        "RightLeg",
+        "Spine",
+        "LeftFoot",
+        "RightFoot",
+        "Spine1",
+        "LeftToeBase",
+        "RightToeBase",
+        "Neck",
+        "LeftShoulder",
+        "RightShoulder",
+        "Head",
+        "LeftArm",
+        "RightArm",
+        "LeftForeArm",
+        "RightForeArm",
+        "LeftHand",
+        "RightHand",
+    ];
+    let ids: Vec<usize> = names
+        .iter()
+        .map(|n| file.skeleton.find(n).unwrap().0)
+        .collect();
+    let p = fk::positions(&file.skeleton, &file.clip);
+    let n = file.skeleton.len();
+    let frames = 120.min(file.clip.frames());
+    let p = &p;
+    let values: Vec<f32> = (0..frames)
+        .flat_map(|f| ids.iter().flat_map(move |&j| p[f * n + j].to_array()))
+        .map(|v| (v * 0.056) as f32)
+        .collect();
+    let npy = dir.path().join("walk.npy");
+    omg::io::npy::write_f32(&npy, &[frames, 22, 3], &values).unwrap();
+    for (i, motion) in [cmu.as_path(), bandai.as_path(), npy.as_path()]
+        .into_iter()
+        .enumerate()
+    {
+        let out = dir.path().join(format!("out{i}"));
+        let r = omg(&[
+            "generate",
+            "a fox walks",
+            "--species",
+            "fox",
+            "--seconds",
+            "2",
+            "--formats",
+            "bvh",
+            "--human-motion",
+            motion.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(r.status.success(), "{}: {}", motion.display(), text(&r));
+        let m = Manifest::read(&out.join("manifest.json")).unwrap();
+        let src = serde_json::to_value(&m.tasks[0].human_motion).unwrap();
+        assert_eq!(src["kind"], "file", "{src}");
+    }
+    // A rig with other names needs a joint map, and the error says so.
+    let odd = dir.path().join("odd.bvh");
+    let body = std::fs::read_to_string(&cmu)
+        .unwrap()
+        .replace("LeftUpLeg", "ThighL");
+    std::fs::write(&odd, body).unwrap();
+    let out = dir.path().join("odd");
+    let args = [
+        "generate",
+        "a fox walks",
+        "--species",
+        "fox",
+        "--seconds",
+        "1",
+        "--human-motion",
+    ];
+    let r = omg(&[
+        &args[..],
+        &[odd.to_str().unwrap(), "-o", out.to_str().unwrap()],
+    ]
+    .concat());
+    assert_eq!(r.status.code(), Some(1), "{}", text(&r));
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("--joint-map"),
+        "{}",
+        text(&r)
+    );
+}
