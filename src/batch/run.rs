@@ -364,6 +364,7 @@ pub fn run(
     .write(&manifest)?;
     drop(journal);
     let _ = std::fs::remove_file(journal_path(&opts.out, opts.shard));
+    let _ = std::fs::remove_dir(opts.out.join(".omg"));
     report(&Event::Finished {
         done: summary.done,
         failed: summary.failed,

@@ -74,6 +74,31 @@ impl Attention {
         let mixed = weights.matmul(&v)?.transpose(1, 2)?.reshape((b, n, dim))?;
         self.out.forward(&mixed)
     }
+
+    /// Causal attention of one new token `x` `(batch, 1, dim)` over itself and the earlier
+    /// tokens whose keys and values are in `cache` (`(batch, heads, tokens, dim / heads)` each,
+    /// extended here): the last row of [`Attention::forward`] with a causal bias, without
+    /// recomputing the earlier tokens.
+    pub fn step(&self, x: &Tensor, cache: &mut Option<(Tensor, Tensor)>) -> Result<Tensor> {
+        let (b, _, dim) = x.dims3()?;
+        let dh = dim / self.heads;
+        let qkv = self
+            .qkv
+            .forward(x)?
+            .reshape((b, 1, 3, self.heads, dh))?
+            .permute((2, 0, 3, 1, 4))?;
+        let q = qkv.get(0)?.contiguous()?;
+        let (k, v) = (qkv.get(1)?.contiguous()?, qkv.get(2)?.contiguous()?);
+        let (k, v) = match cache.take() {
+            Some((pk, pv)) => (Tensor::cat(&[&pk, &k], 2)?, Tensor::cat(&[&pv, &v], 2)?),
+            None => (k, v),
+        };
+        let scores = (q.matmul(&k.t()?)? / (dh as f64).sqrt())?;
+        let weights = candle_nn::ops::softmax(&scores, D::Minus1)?;
+        let mixed = weights.matmul(&v)?.transpose(1, 2)?.reshape((b, 1, dim))?;
+        *cache = Some((k, v));
+        self.out.forward(&mixed)
+    }
 }
 
 /// A pre-norm transformer layer: attention and a GELU feed-forward, each with a residual.
@@ -101,10 +126,21 @@ impl Block {
     /// `(batch, tokens, dim)` → same.
     pub fn forward(&self, x: &Tensor, bias: Option<&Tensor>) -> Result<Tensor> {
         let x = (x + self.attn.forward(&self.norm1.forward(x)?, bias)?)?;
+        self.feed_forward(x)
+    }
+
+    fn feed_forward(&self, x: Tensor) -> Result<Tensor> {
         let h = self
             .ff2
             .forward(&self.ff1.forward(&self.norm2.forward(&x)?)?.gelu_erf()?)?;
         x + h
+    }
+
+    /// One new token `(batch, 1, dim)` under a causal mask, with the attention cache of this
+    /// layer (see [`Attention::step`]).
+    pub fn step(&self, x: &Tensor, cache: &mut Option<(Tensor, Tensor)>) -> Result<Tensor> {
+        let x = (x + self.attn.step(&self.norm1.forward(x)?, cache)?)?;
+        self.feed_forward(x)
     }
 }
 
@@ -134,6 +170,24 @@ impl Transformer {
             x = b.forward(&x, bias)?;
         }
         self.norm.forward(&x)
+    }
+}
+
+impl Transformer {
+    /// One new token `(batch, 1, dim)` of a causal sequence: equal to the last row of
+    /// [`Transformer::forward`] with a causal bias over all tokens so far. `caches` holds one
+    /// entry per layer (start with `vec![None; layers]`).
+    pub fn step(&self, x: &Tensor, caches: &mut [Option<(Tensor, Tensor)>]) -> Result<Tensor> {
+        let mut x = x.clone();
+        for (b, cache) in self.blocks.iter().zip(caches.iter_mut()) {
+            x = b.step(&x, cache)?;
+        }
+        self.norm.forward(&x)
+    }
+
+    /// Number of layers.
+    pub fn layers(&self) -> usize {
+        self.blocks.len()
     }
 }
 

@@ -66,7 +66,8 @@ impl TextDecoder {
     }
 
     /// [`TextDecoder::rollout`] where `noise(k)` may give a tensor `(batch, 1, 7·f_z)` added to
-    /// latent frame `k` before it is fed back (seeded variation of a rollout).
+    /// latent frame `k` before it is fed back (seeded variation of a rollout). Each step runs
+    /// only the new token, with the attention keys and values of the earlier ones cached.
     pub fn rollout_noisy(
         &self,
         text: &Tensor,
@@ -74,14 +75,32 @@ impl TextDecoder {
         noise: impl Fn(usize) -> Result<Option<Tensor>>,
     ) -> Result<Tensor> {
         let b = text.dim(0)?;
-        let mut tokens = self.text_in.forward(text)?.unsqueeze(1)?;
+        let dev = text.device();
+        let pos = positions(frames + 1, self.dim, dev)?;
+        let mut caches = vec![None; self.tf.layers()];
+        let mut token = self.text_in.forward(text)?.unsqueeze(1)?;
         let mut outs = Vec::with_capacity(frames);
         for k in 0..frames {
-            let n = tokens.dim(1)?;
-            let mut next = self.run(&tokens, None)?.narrow(1, n - 1, 1)?;
+            let x = token.broadcast_add(&pos.narrow(0, k, 1)?)?;
+            let mut next = self.out.forward(&self.tf.step(&x, &mut caches)?)?;
             if let Some(e) = noise(k)? {
                 next = next.broadcast_add(&e)?;
             }
+            token = self.z_in.forward(&next)?;
+            outs.push(next);
+        }
+        Tensor::cat(&outs, 1)?.reshape((b, frames, 7, self.frame / 7))
+    }
+
+    /// The rollout that re-runs the whole sequence at every step (no cache): the reference that
+    /// [`TextDecoder::rollout`] is tested against.
+    pub fn rollout_uncached(&self, text: &Tensor, frames: usize) -> Result<Tensor> {
+        let b = text.dim(0)?;
+        let mut tokens = self.text_in.forward(text)?.unsqueeze(1)?;
+        let mut outs = Vec::with_capacity(frames);
+        for _ in 0..frames {
+            let n = tokens.dim(1)?;
+            let next = self.run(&tokens, None)?.narrow(1, n - 1, 1)?;
             tokens = Tensor::cat(&[&tokens, &self.z_in.forward(&next.contiguous()?)?], 1)?;
             outs.push(next);
         }

@@ -194,9 +194,14 @@ fn text_decoder_is_causal_and_rolls_out() {
         .max_all()
         .unwrap();
     assert!(changed.to_scalar::<f32>().unwrap() > 1e-4);
-    assert_eq!(
-        dt.rollout(&text, 5).unwrap().dims(),
-        &[1, 5, 7, cfg.latent_dim]
+    let cached = dt.rollout(&text, 12).unwrap();
+    assert_eq!(cached.dims(), &[1, 12, 7, cfg.latent_dim]);
+    let full = dt.rollout_uncached(&text, 12).unwrap();
+    let d = (cached - full).unwrap().abs().unwrap().max_all().unwrap();
+    let d = d.to_scalar::<f32>().unwrap();
+    assert!(
+        d < 1e-4,
+        "cached rollout differs from the full recompute by {d}"
     );
 }
 
