@@ -13,6 +13,7 @@
 pub mod batch;
 pub mod data;
 pub mod error;
+pub mod eval;
 pub mod generate;
 pub mod io;
 pub mod model;

@@ -4,6 +4,7 @@ mod batch;
 mod convert;
 mod data;
 mod embed;
+mod eval;
 mod generate;
 mod inspect;
 mod manifest;
@@ -32,6 +33,8 @@ enum Command {
     Batch(batch::BatchArgs),
     /// Merge the manifests of a sharded batch.
     Manifest(manifest::ManifestArgs),
+    /// Score generated motion with the independent evaluator (and train that evaluator).
+    Eval(eval::EvalArgs),
     /// Convert a BVH clip to BVH, glTF binary (.glb) and/or USD (.usda).
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
@@ -118,6 +121,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Generate(args) => generate::run(args),
         Command::Batch(args) => batch::run(args),
         Command::Manifest(args) => done(manifest::run(args)),
+        Command::Eval(args) => done(eval::run(args)),
         Command::Convert(args) => done(convert::run(args)),
         Command::Inspect(args) => done(inspect::run(args)),
         Command::Skeleton(args) => done(skeleton::run(args)),

@@ -143,10 +143,37 @@ mod tests {
             assert_eq!(r.frames(), frames);
             assert_eq!(r.fps(), fps);
             let end = r.root_translation()[frames - 1].z;
-            assert!((end - 2.0).abs() < 1e-9, "{fps}: ends at {end}");
+            let want = 2.0 * ((frames - 1) as f64 / fps).min(1.0);
+            assert!(
+                (end - want).abs() < 1e-9,
+                "{fps}: ends at {end}, not {want}"
+            );
         }
         assert_eq!(frames_needed(180, 30.0, 20.0), 121);
         assert_eq!(frames_needed(181, 30.0, 20.0), 121);
         assert_eq!(frames_needed(182, 30.0, 20.0), 122);
+    }
+
+    #[test]
+    fn looping_reaches_the_length_and_continues_the_path() {
+        let species = crate::species::find("dog").unwrap();
+        let skel = species.skeleton().unwrap();
+        let n = skel.len();
+        let root = (0..40)
+            .map(|i| DVec3::new(0.0, 0.5, 0.05 * i as f64))
+            .collect();
+        let clip = Clip::new(20.0, n, root, vec![DQuat::IDENTITY; 40 * n]).unwrap();
+        let (long, repeats) = fit_length(&skel, &clip, 100).unwrap();
+        assert_eq!((long.frames(), repeats), (100, 2));
+        let z: Vec<f64> = long.root_translation().iter().map(|t| t.z).collect();
+        for w in z.windows(2) {
+            let step = w[1] - w[0];
+            assert!(
+                step > 0.0 && step < 0.11,
+                "root jumps by {step} m at a join"
+            );
+        }
+        let (short, repeats) = fit_length(&skel, &clip, 10).unwrap();
+        assert_eq!((short.frames(), repeats), (10, 0));
     }
 }

@@ -51,6 +51,10 @@ pub struct ModelConfig {
     pub lambda_clip_swap: f64,
     /// λ5: end-effector velocities, human vs translated animal, normalised by body height.
     pub lambda_ee: f64,
+    /// Train the animal autoencoder, head and D_t only: no human data, no transfer (the
+    /// "animal-only" baseline of the evaluation).
+    #[serde(default)]
+    pub animal_only: bool,
 }
 
 impl ModelConfig {
@@ -73,6 +77,7 @@ impl ModelConfig {
             lambda_cons: 0.1,
             lambda_clip_swap: 1.0,
             lambda_ee: 100.0,
+            animal_only: false,
         }
     }
 

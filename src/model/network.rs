@@ -261,7 +261,11 @@ impl Network {
         terms.ee = ee.to_scalar()?;
         let cross = (((cons * cfg.lambda_cons)? + (clip_swap * cfg.lambda_clip_swap)?)?
             + (ee * cfg.lambda_ee)?)?;
-        let total = ((lh + la)? + cross)?;
+        let total = if cfg.animal_only {
+            la
+        } else {
+            ((lh + la)? + cross)?
+        };
         terms.total = total.to_scalar()?;
         Ok((total, terms))
     }

@@ -143,8 +143,15 @@ pub fn build_network(
         Ok((s.len(), roles.primal.map(|j| j.0)))
     };
     let net = Network::new(&cfg.model, shape(human)?, shape(animal)?, vb).map_err(ce)?;
-    let mut rng = Rng(cfg.seed);
-    for (name, var) in sorted_vars(&varmap) {
+    init_vars(&varmap, cfg.seed)?;
+    Ok((varmap, net))
+}
+
+/// Seeded initialisation of every variable of `varmap`: weight matrices uniform in ±1/√fan_in,
+/// biases zero, other vectors (norm scales) one.
+pub fn init_vars(varmap: &VarMap, seed: u64) -> Result<()> {
+    let mut rng = Rng(seed);
+    for (name, var) in sorted_vars(varmap) {
         let dims = var.dims().to_vec();
         let n: usize = dims.iter().product();
         let values: Vec<f32> = if name.ends_with("bias") {
@@ -161,7 +168,7 @@ pub fn build_network(
         var.set(&Tensor::from_vec(values, dims, &Device::Cpu).map_err(ce)?)
             .map_err(ce)?;
     }
-    Ok((varmap, net))
+    Ok(())
 }
 
 /// Sets every variable of `varmap` from `weights` (a checkpoint's `model.safetensors`, read

@@ -4,6 +4,7 @@ mod bad_input;
 mod batch;
 mod cli;
 mod data;
+mod eval;
 mod fixtures;
 mod golden;
 mod import;

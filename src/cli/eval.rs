@@ -1,0 +1,232 @@
+//! `omg eval`: score the shipped checkpoint and baselines with the independent evaluator, and
+//! `omg eval train-evaluator` to train that evaluator.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::{Args, Subcommand};
+
+use omg::data::store;
+use omg::eval::evaluator::{Evaluator, EvaluatorConfig};
+use omg::eval::protocol::{self, RetrievalIndex, Settings, System};
+use omg::eval::report::Report;
+use omg::generate::checkpoint::Checkpoint;
+use omg::io::atomic::write_atomic;
+use omg::text::cache::{self as text_cache, CachedEncoder};
+use omg::text::encoder::{self, TextEncoder};
+
+/// Arguments of `omg eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    #[command(subcommand)]
+    command: Option<EvalCommand>,
+    /// The checkpoint to score (default: the shipped one, built in).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// The dataset (built by `omg data build`).
+    #[arg(long, default_value = "data/omg")]
+    data: PathBuf,
+    /// The evaluator folder (written by `omg eval train-evaluator`).
+    #[arg(long, default_value = "models/evaluator")]
+    evaluator: PathBuf,
+    /// Systems, comma-separated: real, retrieval, full, text-only.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "real,retrieval,full,text-only"
+    )]
+    systems: Vec<String>,
+    /// A further checkpoint to score as NAME=DIR (ablations: no-ee, no-cons, mlp-head; a NAME
+    /// of animal-only is scored with its text-only rollout). Repeatable.
+    #[arg(long, value_name = "NAME=DIR")]
+    ablation: Vec<String>,
+    /// A smaller evaluation for CI: 3 repetitions, at most 64 prompts per protocol.
+    #[arg(long)]
+    quick: bool,
+    /// The text model folder (default: OMG_TEXT_MODEL, then where scripts/setup.sh installs it).
+    #[arg(long)]
+    text_model: Option<PathBuf>,
+    /// Folder for eval.md and eval.json.
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Subcommand)]
+enum EvalCommand {
+    /// Train the evaluator on the dataset's training split and measure its retrieval quality.
+    TrainEvaluator {
+        /// The dataset.
+        #[arg(long, default_value = "data/omg")]
+        data: PathBuf,
+        /// Where to write it.
+        #[arg(long, default_value = "models/evaluator")]
+        out: PathBuf,
+        /// Optimizer steps.
+        #[arg(long)]
+        steps: Option<usize>,
+        /// The text model folder.
+        #[arg(long)]
+        text_model: Option<PathBuf>,
+    },
+}
+
+/// Runs `omg eval`.
+pub fn run(args: EvalArgs) -> anyhow::Result<()> {
+    if let Some(EvalCommand::TrainEvaluator {
+        data,
+        out,
+        steps,
+        text_model,
+    }) = &args.command
+    {
+        let dataset = store::read(data).with_context(|| format!("dataset {}", data.display()))?;
+        let model = TextEncoder::load(&encoder::locate(text_model.as_deref())?)?;
+        let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
+        let mut embed = |t: &[&str]| cached.embed(t);
+        let mut cfg = EvaluatorConfig::default();
+        if let Some(s) = steps {
+            cfg.steps = *s;
+        }
+        let start = Instant::now();
+        let e = omg::eval::train_evaluator(&dataset, cfg, &mut embed, |step, loss| {
+            eprintln!("step {step} loss {loss:.4}");
+        })?;
+        e.save(out)?;
+        eprintln!(
+            "wrote {} in {:.0} s; test retrieval {}",
+            out.display(),
+            start.elapsed().as_secs_f64(),
+            e.cfg.quality
+        );
+        return Ok(());
+    }
+    let start = Instant::now();
+    let dataset = store::read(&args.data).with_context(|| {
+        format!(
+            "dataset {} (build it with `omg data build`)",
+            args.data.display()
+        )
+    })?;
+    let evaluator = Evaluator::load(&args.evaluator).with_context(|| {
+        format!(
+            "evaluator {} (train one with `omg eval train-evaluator`)",
+            args.evaluator.display()
+        )
+    })?;
+    for s in &args.systems {
+        if !["real", "retrieval", "full", "text-only"].contains(&s.as_str()) {
+            bail!("--systems: unknown system {s:?} (expected real, retrieval, full, text-only)");
+        }
+    }
+    let registry = omg::species::builtin()?;
+    let dog = omg::species::find("dog")?;
+    let dog_skeleton = dog.skeleton()?;
+    let model = TextEncoder::load(&encoder::locate(args.text_model.as_deref())?)?;
+    let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
+    let mut embed = |t: &[&str]| cached.embed(t);
+    let settings = Settings {
+        repetitions: if args.quick { 3 } else { 20 },
+        batch: 32,
+        diversity_pairs: 300,
+        mm_texts: if args.quick { 4 } else { 10 },
+        mm_seeds: if args.quick { 3 } else { 5 },
+        max_items: if args.quick { 64 } else { 100_000 },
+    };
+    let protocols = protocol::protocols(&dataset, &registry, settings.max_items, &mut embed)?;
+    let retrieval = RetrievalIndex::new(&dataset, &mut embed)?;
+    let main = Checkpoint::load(args.checkpoint.as_deref())?;
+    let mut ablations = Vec::new();
+    for a in &args.ablation {
+        let Some((name, dir)) = a.split_once('=') else {
+            bail!("--ablation {a:?}: expected NAME=DIR");
+        };
+        ablations.push((name.to_string(), Checkpoint::load(Some(dir.as_ref()))?));
+    }
+    let mut systems: Vec<System> = Vec::new();
+    for s in &args.systems {
+        systems.push(match s.as_str() {
+            "real" => System::Real,
+            "retrieval" => System::Retrieval,
+            "full" => System::Model {
+                name: "omg (full model)".into(),
+                checkpoint: &main,
+                text_only: false,
+            },
+            _ => System::Model {
+                name: "omg, text-only rollout".into(),
+                checkpoint: &main,
+                text_only: true,
+            },
+        });
+    }
+    for (name, ck) in &ablations {
+        systems.push(System::Model {
+            name: name.clone(),
+            checkpoint: ck,
+            text_only: name == "animal-only",
+        });
+    }
+    let mut missing = Vec::new();
+    for name in ["animal-only", "no-ee", "no-cons", "mlp-head"] {
+        if !ablations.iter().any(|(n, _)| n == name) {
+            missing.push((
+                name.to_string(),
+                format!(
+                    "no checkpoint given (train it with `omg train --config pipelines/train-{name}.toml --out runs/{name}`, then pass --ablation {name}=runs/{name})"
+                ),
+            ));
+        }
+    }
+    let mut tables = Vec::new();
+    for p in &protocols {
+        let mut rows = Vec::new();
+        for s in &systems {
+            if matches!(s, System::Real) && p.items.iter().all(|i| i.real.is_none()) {
+                continue;
+            }
+            let t = Instant::now();
+            let row = protocol::evaluate(
+                s,
+                p,
+                &retrieval,
+                &evaluator,
+                (&dog, &dog_skeleton),
+                &settings,
+            )?;
+            eprintln!(
+                "{}: {} in {:.1} s",
+                p.name,
+                row.system,
+                t.elapsed().as_secs_f64()
+            );
+            rows.push(row);
+        }
+        tables.push((p.name.clone(), rows));
+    }
+    let report = Report {
+        omg_version: env!("CARGO_PKG_VERSION").into(),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        seconds: start.elapsed().as_secs_f64(),
+        checkpoint: format!("{} ({})", main.name, &main.sha256[..12]),
+        evaluator: serde_json::to_value(&evaluator.cfg)?,
+        settings,
+        items: protocols
+            .iter()
+            .map(|p| (p.name.clone(), p.items.len()))
+            .collect(),
+        protocols: tables,
+        missing,
+    };
+    std::fs::create_dir_all(&args.out)?;
+    write_atomic(&args.out.join("eval.md"), report.markdown().as_bytes())?;
+    let mut json = serde_json::to_vec_pretty(&report)?;
+    json.push(b'\n');
+    write_atomic(&args.out.join("eval.json"), &json)?;
+    eprintln!(
+        "wrote {} and eval.json in {:.0} s",
+        args.out.join("eval.md").display(),
+        report.seconds
+    );
+    Ok(())
+}

@@ -1,0 +1,390 @@
+//! The evaluation protocols and the systems compared.
+//!
+//! - In-distribution: every (window, caption) of the animal test split; FID against the animal
+//!   test split.
+//! - Out-of-distribution: every caption of the human test split with its subject swapped to
+//!   "dog" and body words mapped; FID-OOD against all real animal motion (train and test).
+//!
+//! Each repetition `r` generates with seed `r` and reshuffles the R-precision batches and the
+//! Diversity pairs with seed `r`.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::data::canonical;
+use crate::data::store::Dataset;
+use crate::error::Result;
+use crate::generate::checkpoint::Checkpoint;
+use crate::generate::{self, Motion, Request};
+use crate::motion::{Clip, Skeleton};
+use crate::species::Species;
+use crate::text::prompt;
+use crate::train::batch::Rng;
+use crate::train::ce;
+
+use super::evaluator::Evaluator;
+use super::features::{motion_features, physical, Physical};
+use super::metrics;
+
+/// A system under evaluation.
+pub enum System<'a> {
+    /// The real motion of each prompt (in-distribution only).
+    Real,
+    /// The animal training window whose caption is nearest to the prompt (cosine).
+    Retrieval,
+    /// A checkpoint, driven by library human motion (the method) or by its text-only rollout.
+    Model {
+        /// Its name in the report.
+        name: String,
+        /// The checkpoint.
+        checkpoint: &'a Checkpoint,
+        /// Use the text-only rollout instead of human motion.
+        text_only: bool,
+    },
+}
+
+impl System<'_> {
+    /// Its name in the report.
+    pub fn name(&self) -> String {
+        match self {
+            System::Real => "real motion".into(),
+            System::Retrieval => "nearest-neighbour retrieval".into(),
+            System::Model { name, .. } => name.clone(),
+        }
+    }
+}
+
+/// One prompt of a protocol.
+#[derive(Clone, Debug)]
+pub struct Item {
+    /// The prompt.
+    pub text: String,
+    /// Its sentence embedding.
+    pub embedding: Vec<f32>,
+    /// The embedding of its human version (to retrieve human motion by).
+    pub human_embedding: Vec<f32>,
+    /// Frames at 20 fps.
+    pub frames: usize,
+    /// The real motion, if the protocol has one.
+    pub real: Option<usize>,
+}
+
+/// A protocol's prompts and reference motion.
+pub struct Protocol {
+    /// `in-distribution` or `out-of-distribution`.
+    pub name: String,
+    /// The prompts.
+    pub items: Vec<Item>,
+    /// Evaluator features of real motions referenced by [`Item::real`].
+    pub real: Vec<Vec<[f32; super::features::DIM]>>,
+    /// Physical checks of those real motions.
+    pub real_physical: Vec<Physical>,
+    /// Indices into `real` of the FID reference set.
+    pub reference: Vec<usize>,
+}
+
+/// Mean and 95 % half-width of one metric.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Stat {
+    /// Mean over repetitions.
+    pub mean: f64,
+    /// Half-width of the 95 % confidence interval.
+    pub ci: f64,
+}
+
+/// One system's numbers on one protocol.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    /// The system.
+    pub system: String,
+    /// Metric name → value.
+    pub metrics: BTreeMap<String, Stat>,
+}
+
+/// Settings of an evaluation.
+#[derive(Clone, Debug, Serialize)]
+pub struct Settings {
+    /// Repetitions.
+    pub repetitions: usize,
+    /// R-precision batch size.
+    pub batch: usize,
+    /// Random pairs for Diversity.
+    pub diversity_pairs: usize,
+    /// Texts and seeds for MModality.
+    pub mm_texts: usize,
+    /// Generations per MModality text.
+    pub mm_seeds: usize,
+    /// Items used per protocol at most (all if larger than the protocol).
+    pub max_items: usize,
+}
+
+/// Windows of `domain`/`split` as (clip, captions).
+fn windows(dataset: &Dataset, domain: &str, splits: &[&str]) -> Result<Vec<(Clip, Vec<String>)>> {
+    let index = &dataset.index.domains[domain];
+    let d = &dataset.domains[domain];
+    let mut out = Vec::new();
+    for w in &index.windows {
+        if splits.contains(&index.clips[w.clip].split.as_str()) {
+            let clip = canonical::window(&d.skeleton.skeleton, &d.clips[w.clip], w.start, w.len)?;
+            out.push((clip, w.captions.clone()));
+        }
+    }
+    Ok(out)
+}
+
+/// The two protocols on `dataset`; `embed` gives sentence embeddings.
+pub fn protocols(
+    dataset: &Dataset,
+    registry: &[Species],
+    max_items: usize,
+    embed: &mut dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>>,
+) -> Result<Vec<Protocol>> {
+    let skel = &dataset.domains["animal"].skeleton.skeleton;
+    let test = windows(dataset, "animal", &["test"])?;
+    let all = windows(dataset, "animal", &["train", "test"])?;
+    let feats = |w: &[(Clip, Vec<String>)]| -> Result<(Vec<_>, Vec<Physical>)> {
+        let f = w
+            .iter()
+            .map(|(c, _)| motion_features(skel, c))
+            .collect::<Result<_>>()?;
+        Ok((f, w.iter().map(|(c, _)| physical(skel, c)).collect()))
+    };
+    let mut out = Vec::new();
+    let (real, real_physical) = feats(&test)?;
+    let mut texts = Vec::new();
+    let mut items = Vec::new();
+    for (i, (clip, caps)) in test.iter().enumerate() {
+        for c in caps {
+            texts.push(c.clone());
+            items.push((c.clone(), clip.frames(), Some(i)));
+        }
+    }
+    out.push((
+        "in-distribution",
+        items,
+        real,
+        real_physical,
+        (0..test.len()).collect(),
+    ));
+    let (real, real_physical) = feats(&all)?;
+    let mut items = Vec::new();
+    for (clip, caps) in windows(dataset, "human", &["test"])? {
+        for c in caps {
+            let swapped = prompt::to_animal(&c, "dog", registry);
+            texts.push(swapped.clone());
+            items.push((swapped, clip.frames(), None));
+        }
+    }
+    out.push((
+        "out-of-distribution",
+        items,
+        real,
+        real_physical,
+        (0..all.len()).collect(),
+    ));
+    let dog = crate::species::lookup("dog", registry).map_err(crate::error::Error::Argument)?;
+    let human_of = |t: &str| generate::texts(t, &dog, registry).human;
+    let humans: Vec<String> = texts.iter().map(|t| human_of(t)).collect();
+    texts.extend(humans);
+    let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
+    let vectors = embed(&refs)?;
+    let mut lookup: BTreeMap<&str, &Vec<f32>> = BTreeMap::new();
+    for (t, v) in refs.iter().zip(&vectors) {
+        lookup.insert(t, v);
+    }
+    Ok(out
+        .into_iter()
+        .map(|(name, items, real, real_physical, reference)| {
+            // An even spread when the protocol has more items than wanted.
+            let step = (items.len() as f64 / max_items.max(1) as f64).max(1.0);
+            let items: Vec<Item> = (0..items.len().min(max_items))
+                .map(|k| &items[(k as f64 * step) as usize])
+                .map(|(text, frames, real)| Item {
+                    embedding: lookup[text.as_str()].clone(),
+                    human_embedding: lookup[human_of(text).as_str()].clone(),
+                    text: text.clone(),
+                    frames: *frames,
+                    real: *real,
+                })
+                .collect();
+            Protocol {
+                name: name.into(),
+                items,
+                real,
+                real_physical,
+                reference,
+            }
+        })
+        .collect())
+}
+
+/// Nearest animal training window by caption similarity, for the retrieval baseline.
+pub struct RetrievalIndex {
+    features: Vec<Vec<[f32; super::features::DIM]>>,
+    physical: Vec<Physical>,
+    captions: Vec<(usize, Vec<f32>)>,
+}
+
+impl RetrievalIndex {
+    /// The index of the animal training split.
+    pub fn new(
+        dataset: &Dataset,
+        embed: &mut dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>>,
+    ) -> Result<RetrievalIndex> {
+        let skel = &dataset.domains["animal"].skeleton.skeleton;
+        let train = windows(dataset, "animal", &["train"])?;
+        let mut texts = Vec::new();
+        let mut owner = Vec::new();
+        for (i, (_, caps)) in train.iter().enumerate() {
+            for c in caps {
+                texts.push(c.as_str());
+                owner.push(i);
+            }
+        }
+        let vectors = embed(&texts)?;
+        Ok(RetrievalIndex {
+            features: train
+                .iter()
+                .map(|(c, _)| motion_features(skel, c))
+                .collect::<Result<_>>()?,
+            physical: train.iter().map(|(c, _)| physical(skel, c)).collect(),
+            captions: owner.into_iter().zip(vectors).collect(),
+        })
+    }
+
+    fn nearest(&self, query: &[f32]) -> usize {
+        let score = |v: &[f32]| v.iter().zip(query).map(|(a, b)| a * b).sum::<f32>();
+        self.captions
+            .iter()
+            .max_by(|a, b| score(&a.1).total_cmp(&score(&b.1)))
+            .map_or(0, |c| c.0)
+    }
+}
+
+/// Features and physical checks of one system's motion for `item` with `seed`.
+fn motion_of(
+    system: &System,
+    protocol: &Protocol,
+    retrieval: &RetrievalIndex,
+    dog: (&Species, &Skeleton),
+    item: &Item,
+    seed: u64,
+) -> Result<(Vec<[f32; super::features::DIM]>, Physical)> {
+    match system {
+        System::Real => {
+            let i = item.real.expect("real motion exists for this protocol");
+            Ok((protocol.real[i].clone(), protocol.real_physical[i]))
+        }
+        System::Retrieval => {
+            let i = retrieval.nearest(&item.embedding);
+            Ok((retrieval.features[i].clone(), retrieval.physical[i]))
+        }
+        System::Model {
+            checkpoint,
+            text_only,
+            ..
+        } => {
+            let req = Request {
+                prompt: item.text.clone(),
+                species: dog.0.clone(),
+                seed,
+                seconds: item.frames as f64 / canonical::FPS,
+                fps: canonical::FPS,
+                in_place: false,
+                motion: if *text_only {
+                    Motion::TextOnly
+                } else {
+                    Motion::Library
+                },
+            };
+            let g = generate::generate(checkpoint, &req, &item.embedding, &item.human_embedding)?;
+            Ok((motion_features(dog.1, &g.clip)?, physical(dog.1, &g.clip)))
+        }
+    }
+}
+
+/// Every metric of `system` on `protocol` over the repetitions of `settings`.
+pub fn evaluate(
+    system: &System,
+    protocol: &Protocol,
+    retrieval: &RetrievalIndex,
+    evaluator: &Evaluator,
+    dog: (&Species, &Skeleton),
+    settings: &Settings,
+) -> Result<Row> {
+    let texts: Vec<&[f32]> = protocol
+        .items
+        .iter()
+        .map(|i| i.embedding.as_slice())
+        .collect();
+    let text_emb: Vec<Vec<f32>> = evaluator.embed_texts(&texts)?.to_vec2().map_err(ce)?;
+    let reference: Vec<&[[f32; super::features::DIM]]> = protocol
+        .reference
+        .iter()
+        .map(|&i| protocol.real[i].as_slice())
+        .collect();
+    let reference: Vec<Vec<f32>> = evaluator.embed_motions(&reference)?.to_vec2().map_err(ce)?;
+    let seeded = matches!(system, System::Model { .. });
+    let mut per: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    for rep in 0..settings.repetitions {
+        let seed = rep as u64;
+        let mut feats = Vec::with_capacity(protocol.items.len());
+        let mut phys = Vec::with_capacity(protocol.items.len());
+        for item in &protocol.items {
+            let (f, p) = motion_of(system, protocol, retrieval, dog, item, seed)?;
+            feats.push(f);
+            phys.push(p);
+        }
+        let refs: Vec<&[[f32; super::features::DIM]]> = feats.iter().map(Vec::as_slice).collect();
+        let emb: Vec<Vec<f32>> = evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?;
+        let mut rng = Rng(0x5eed ^ seed);
+        let r = metrics::r_precision(&emb, &text_emb, settings.batch, &mut rng);
+        let mut put = |k: &'static str, v: f64| per.entry(k).or_default().push(v);
+        put("R@1", r[0]);
+        put("R@2", r[1]);
+        put("R@3", r[2]);
+        put("FID", metrics::fid(&emb, &reference));
+        put("MM-Dist", metrics::mm_dist(&emb, &text_emb));
+        put(
+            "Diversity",
+            metrics::diversity(&emb, settings.diversity_pairs, &mut rng),
+        );
+        let n = phys.len().max(1) as f64;
+        put("skate", phys.iter().map(|p| p.skate).sum::<f64>() / n);
+        put(
+            "penetration cm",
+            phys.iter().map(|p| p.penetration_cm).sum::<f64>() / n,
+        );
+        put("jitter", phys.iter().map(|p| p.jitter).sum::<f64>() / n);
+        put(
+            "bone error",
+            phys.iter().map(|p| p.bone_error).fold(0.0, f64::max),
+        );
+        if seeded {
+            let mut groups = Vec::new();
+            let step = (protocol.items.len() / settings.mm_texts.max(1)).max(1);
+            for item in protocol.items.iter().step_by(step).take(settings.mm_texts) {
+                let mut g = Vec::new();
+                for s in 0..settings.mm_seeds {
+                    let seed = (rep * settings.mm_seeds + s) as u64;
+                    g.push(motion_of(system, protocol, retrieval, dog, item, seed)?.0);
+                }
+                let refs: Vec<&[[f32; super::features::DIM]]> =
+                    g.iter().map(Vec::as_slice).collect();
+                groups.push(evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?);
+            }
+            put("MModality", metrics::multimodality(&groups));
+        }
+    }
+    Ok(Row {
+        system: system.name(),
+        metrics: per
+            .into_iter()
+            .map(|(k, v)| {
+                let (mean, ci) = metrics::mean_ci(&v);
+                (k.to_string(), Stat { mean, ci })
+            })
+            .collect(),
+    })
+}

@@ -1,0 +1,83 @@
+//! `omg eval --quick` on the real dataset with the committed evaluator: the report is written,
+//! real motion scores as real (FID ≈ 0, R-precision well above chance), every number is in range,
+//! and the same run gives the same numbers. Needs the real data and the text model.
+
+use std::path::Path;
+
+use super::util::{data_dir, have_text_model, omg, scratch, text};
+
+fn eval(data: &Path, out: &Path) -> serde_json::Value {
+    let r = omg(&[
+        "eval",
+        "--quick",
+        "--data",
+        data.to_str().unwrap(),
+        "--systems",
+        "real,retrieval,full",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", text(&r));
+    assert!(out.join("eval.md").is_file());
+    let json = std::fs::read(out.join("eval.json")).unwrap();
+    serde_json::from_slice(&json).unwrap()
+}
+
+#[test]
+fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
+    let Some(shared) = data_dir() else { return };
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let data = dir.path().join("ds");
+    let r = omg(&[
+        "data",
+        "build",
+        "--animal",
+        shared.join("dog-mann").to_str().unwrap(),
+        "--human",
+        shared.join("human-bandai").to_str().unwrap(),
+        "--out",
+        data.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", text(&r));
+    let a = eval(&data, &dir.path().join("a"));
+    let tables = a["protocols"].as_array().unwrap();
+    assert_eq!(tables.len(), 2);
+    let id = &tables[0][1];
+    let real = id
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["system"] == "real motion")
+        .unwrap();
+    let m = |row: &serde_json::Value, k: &str| row["metrics"][k]["mean"].as_f64().unwrap();
+    assert!(m(real, "FID") < 1e-3, "real vs itself: {}", m(real, "FID"));
+    assert!(
+        m(real, "R@3") > 0.2,
+        "evaluator near chance: R@3 {}",
+        m(real, "R@3")
+    );
+    for table in tables {
+        for row in table[1].as_array().unwrap() {
+            for k in ["R@1", "R@2", "R@3"] {
+                assert!((0.0..=1.0).contains(&m(row, k)), "{row}");
+            }
+            assert!(m(row, "R@1") <= m(row, "R@2") && m(row, "R@2") <= m(row, "R@3"));
+            assert!(m(row, "FID") >= 0.0 && m(row, "MM-Dist") > 0.0 && m(row, "Diversity") > 0.0);
+        }
+    }
+    let full = id
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["system"] == "omg (full model)")
+        .unwrap();
+    assert!(
+        full["metrics"]["MModality"]["mean"].as_f64().unwrap() > 0.0,
+        "seeds change nothing"
+    );
+    let b = eval(&data, &dir.path().join("b"));
+    assert_eq!(a["protocols"], b["protocols"], "same run, other numbers");
+}
