@@ -92,7 +92,11 @@ impl Error {
         message: impl Into<String>,
     ) -> Self {
         let offset = offset.min(text.len());
-        let before = &text[..text.floor_char_boundary(offset)];
+        let mut end = offset;
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        let before = &text[..end];
         let line_start = before.rfind('\n').map_or(0, |i| i + 1);
         Error::At {
             path: path.into(),

@@ -115,7 +115,7 @@ pub struct Summary {
 }
 
 /// The tasks of `file` this run does: all, or the shard's.
-pub fn selected<'a>(file: &'a JobFile, shard: Option<(usize, usize)>) -> Vec<&'a Task> {
+pub fn selected(file: &JobFile, shard: Option<(usize, usize)>) -> Vec<&Task> {
     file.tasks
         .iter()
         .filter(|t| shard.is_none_or(|(i, n)| t.index % n == i - 1))

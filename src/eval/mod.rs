@@ -18,13 +18,16 @@ use crate::error::Result;
 use crate::train::ce;
 
 use evaluator::{Evaluator, EvaluatorConfig, Sample};
+
+/// A sentence embedder: texts → one 384-d unit vector each.
+pub type Embed<'a> = dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>> + 'a;
 use features::motion_features;
 
 /// The samples of `split` (both domains): features and caption embeddings.
 pub fn samples(
     dataset: &Dataset,
     split: &str,
-    embed: &mut dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>>,
+    embed: &mut Embed,
 ) -> Result<Vec<(String, Sample)>> {
     let mut out = Vec::new();
     for (domain, index) in &dataset.index.domains {
@@ -104,7 +107,7 @@ pub fn retrieval_quality(
 pub fn train_evaluator(
     dataset: &Dataset,
     cfg: EvaluatorConfig,
-    embed: &mut dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>>,
+    embed: &mut Embed,
     report: impl FnMut(usize, f32),
 ) -> Result<Evaluator> {
     let train = samples(dataset, "train", embed)?;

@@ -24,6 +24,7 @@ use crate::train::batch::Rng;
 use crate::train::ce;
 
 use super::evaluator::Evaluator;
+use super::Embed;
 use super::features::{motion_features, physical, Physical};
 use super::metrics;
 
@@ -138,7 +139,7 @@ pub fn protocols(
     dataset: &Dataset,
     registry: &[Species],
     max_items: usize,
-    embed: &mut dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>>,
+    embed: &mut Embed,
 ) -> Result<Vec<Protocol>> {
     let skel = &dataset.domains["animal"].skeleton.skeleton;
     let test = windows(dataset, "animal", &["test"])?;
@@ -230,7 +231,7 @@ impl RetrievalIndex {
     /// The index of the animal training split.
     pub fn new(
         dataset: &Dataset,
-        embed: &mut dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>>,
+        embed: &mut Embed,
     ) -> Result<RetrievalIndex> {
         let skel = &dataset.domains["animal"].skeleton.skeleton;
         let train = windows(dataset, "animal", &["train"])?;

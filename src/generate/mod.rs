@@ -9,7 +9,7 @@
 //! - [`checkpoint`]: the network, statistics, skeletons and library of a checkpoint.
 //! - [`retrieval`]: ranking the human motion library against a prompt.
 //! - [`human`]: a user's human motion file onto the checkpoint's human skeleton.
-//! - [`post`]: post-processing.
+//! - [`post`]: the steps after the network.
 
 pub mod checkpoint;
 pub mod human;
@@ -142,7 +142,7 @@ pub fn check(seconds: f64, fps: f64) -> Result<()> {
             "seconds {seconds} is out of range (expected more than 0 and at most {MAX_SECONDS})"
         )));
     }
-    if !(fps.is_finite() && fps >= 1.0 && fps <= MAX_FPS) {
+    if !(fps.is_finite() && (1.0..=MAX_FPS).contains(&fps)) {
         return Err(Error::Argument(format!(
             "fps {fps} is out of range (expected 1 to {MAX_FPS})"
         )));
