@@ -24,11 +24,7 @@ pub type Embed<'a> = dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>> + 'a;
 use features::motion_features;
 
 /// The samples of `split` (both domains): features and caption embeddings.
-pub fn samples(
-    dataset: &Dataset,
-    split: &str,
-    embed: &mut Embed,
-) -> Result<Vec<(String, Sample)>> {
+pub fn samples(dataset: &Dataset, split: &str, embed: &mut Embed) -> Result<Vec<(String, Sample)>> {
     let mut out = Vec::new();
     for (domain, index) in &dataset.index.domains {
         let d = &dataset.domains[domain];

@@ -24,9 +24,9 @@ use crate::train::batch::Rng;
 use crate::train::ce;
 
 use super::evaluator::Evaluator;
-use super::Embed;
 use super::features::{motion_features, physical, Physical};
 use super::metrics;
+use super::Embed;
 
 /// A system under evaluation.
 pub enum System<'a> {
@@ -229,10 +229,7 @@ pub struct RetrievalIndex {
 
 impl RetrievalIndex {
     /// The index of the animal training split.
-    pub fn new(
-        dataset: &Dataset,
-        embed: &mut Embed,
-    ) -> Result<RetrievalIndex> {
+    pub fn new(dataset: &Dataset, embed: &mut Embed) -> Result<RetrievalIndex> {
         let skel = &dataset.domains["animal"].skeleton.skeleton;
         let train = windows(dataset, "animal", &["train"])?;
         let mut texts = Vec::new();
