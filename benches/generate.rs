@@ -58,6 +58,7 @@ fn main() {
         seconds: 6.0,
         fps: 30.0,
         in_place: false,
+        clean_feet: false,
         motion: Motion::Library,
     };
     let g = generate::generate(&ck, &req, &e[0], &e[1]).expect("generate");

@@ -10,6 +10,7 @@
 //! seeds = [0]
 //! out = "out/quickstart"        # relative to this file's folder; `--out` overrides
 //! in_place = false              # remove the root's horizontal motion
+//! clean_feet = false            # foot-skate cleanup during paw contacts
 //! checkpoint = "default"        # or a folder `omg train` wrote (relative to this file)
 //!
 //! [[job]]
@@ -43,6 +44,7 @@ struct Settings {
     formats: Option<Spanned<Vec<Spanned<String>>>>,
     seeds: Option<Spanned<Vec<Spanned<u64>>>>,
     in_place: Option<Spanned<bool>>,
+    clean_feet: Option<Spanned<bool>>,
     checkpoint: Option<Spanned<String>>,
     human_motion: Option<Spanned<String>>,
     text_only: Option<Spanned<bool>>,
@@ -60,6 +62,7 @@ struct JobToml {
     formats: Option<Spanned<Vec<Spanned<String>>>>,
     seeds: Option<Spanned<Vec<Spanned<u64>>>>,
     in_place: Option<Spanned<bool>>,
+    clean_feet: Option<Spanned<bool>>,
     checkpoint: Option<Spanned<String>>,
     human_motion: Option<Spanned<String>>,
     text_only: Option<Spanned<bool>>,
@@ -106,6 +109,8 @@ pub struct Task {
     pub formats: Vec<Format>,
     /// Root motion removed.
     pub in_place: bool,
+    /// Foot-skate cleanup.
+    pub clean_feet: bool,
     /// `None` for the compiled-in checkpoint.
     pub checkpoint: Option<PathBuf>,
     /// The human motion source.
@@ -251,6 +256,11 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
             .as_ref()
             .or(defaults.in_place.as_ref())
             .is_some_and(|v| *v.get_ref());
+        let clean_feet = j
+            .clean_feet
+            .as_ref()
+            .or(defaults.clean_feet.as_ref())
+            .is_some_and(|v| *v.get_ref());
         let checkpoint = match j.checkpoint.as_ref().or(defaults.checkpoint.as_ref()) {
             Some(c) if c.get_ref() != "default" => {
                 let dir = resolve(c.get_ref());
@@ -346,6 +356,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
                         fps,
                         formats: formats.clone(),
                         in_place,
+                        clean_feet,
                         checkpoint: checkpoint.clone(),
                         motion: motion.clone(),
                     });

@@ -74,6 +74,8 @@ pub struct TaskRecord {
     pub frames: usize,
     /// Root motion removed.
     pub in_place: bool,
+    /// Foot-skate cleanup applied.
+    pub clean_feet: bool,
     /// The checkpoint.
     pub checkpoint: CheckpointRecord,
     /// The omg version that wrote it.

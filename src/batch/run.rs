@@ -146,7 +146,8 @@ fn key(task: &Task, texts: &Texts, checkpoint: &str, motion_hash: &str) -> Strin
     let value = serde_json::json!({
         "omg": VERSION, "checkpoint": checkpoint, "prompt": texts.animal, "human": texts.human,
         "species": task.species.name, "seed": task.seed, "seconds": task.seconds, "fps": task.fps,
-        "formats": formats, "in_place": task.in_place, "motion": motion_hash,
+        "formats": formats, "in_place": task.in_place, "clean_feet": task.clean_feet,
+        "motion": motion_hash,
     });
     sha256(value.to_string().as_bytes())
 }
@@ -291,6 +292,7 @@ pub fn run(
                     fps: t.fps,
                     frames: ((t.seconds * t.fps).round() as usize).max(1),
                     in_place: t.in_place,
+                    clean_feet: t.clean_feet,
                     checkpoint: CheckpointRecord {
                         name: ck.name.clone(),
                         sha256: ck.sha256.clone(),
@@ -391,6 +393,7 @@ fn run_task(
         seconds: t.seconds,
         fps: t.fps,
         in_place: t.in_place,
+        clean_feet: t.clean_feet,
         motion,
     };
     let g = generate::generate(

@@ -115,8 +115,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         )
     })?;
     for s in &args.systems {
-        if !["real", "retrieval", "full", "text-only"].contains(&s.as_str()) {
-            bail!("--systems: unknown system {s:?} (expected real, retrieval, full, text-only)");
+        if !["real", "retrieval", "full", "full-clean-feet", "text-only"].contains(&s.as_str()) {
+            bail!(
+                "--systems: unknown system {s:?} (expected real, retrieval, full, \
+                 full-clean-feet, text-only)"
+            );
         }
     }
     let registry = omg::species::builtin()?;
@@ -152,11 +155,19 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 name: "omg (full model)".into(),
                 checkpoint: &main,
                 text_only: false,
+                clean_feet: false,
+            },
+            "full-clean-feet" => System::Model {
+                name: "omg, --clean-feet".into(),
+                checkpoint: &main,
+                text_only: false,
+                clean_feet: true,
             },
             _ => System::Model {
                 name: "omg, text-only rollout".into(),
                 checkpoint: &main,
                 text_only: true,
+                clean_feet: false,
             },
         });
     }
@@ -165,6 +176,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             name: name.clone(),
             checkpoint: ck,
             text_only: name == "animal-only",
+            clean_feet: false,
         });
     }
     let mut missing = Vec::new();

@@ -39,6 +39,9 @@ pub struct GenerateArgs {
     /// Remove the root's horizontal motion (the animal stays on the spot).
     #[arg(long)]
     in_place: bool,
+    /// Foot-skate cleanup: planted paws stay put and the body travels by what the legs push.
+    #[arg(long)]
+    clean_feet: bool,
     /// Drive the animal with this human motion: a .bvh on a Bandai, CMU, Mixamo or SMPL-named
     /// rig, or a (T, 22, 3) .npy of joint positions (HumanML3D layout, 20 fps).
     #[arg(long, value_name = "FILE")]
@@ -126,6 +129,7 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         fps: args.fps,
         formats,
         in_place: args.in_place,
+        clean_feet: args.clean_feet,
         checkpoint: args.checkpoint.clone(),
         motion,
     };

@@ -42,6 +42,8 @@ pub enum System<'a> {
         checkpoint: &'a Checkpoint,
         /// Use the text-only rollout instead of human motion.
         text_only: bool,
+        /// Apply the foot-skate cleanup.
+        clean_feet: bool,
     },
 }
 
@@ -281,6 +283,7 @@ fn motion_of(
         System::Model {
             checkpoint,
             text_only,
+            clean_feet,
             ..
         } => {
             let req = Request {
@@ -290,6 +293,7 @@ fn motion_of(
                 seconds: item.frames as f64 / canonical::FPS,
                 fps: canonical::FPS,
                 in_place: false,
+                clean_feet: *clean_feet,
                 motion: if *text_only {
                     Motion::TextOnly
                 } else {

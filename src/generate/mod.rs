@@ -67,6 +67,8 @@ pub struct Request {
     pub fps: f64,
     /// Remove the root's horizontal motion.
     pub in_place: bool,
+    /// Foot-skate cleanup ([`post::clean_feet`]).
+    pub clean_feet: bool,
     /// The human motion source.
     pub motion: Motion,
 }
@@ -258,6 +260,9 @@ pub fn generate(
     let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     let mut clip = post::ground(&skeleton, &clip);
+    if req.clean_feet {
+        clip = post::clean_feet(&skeleton, &clip);
+    }
     if req.in_place {
         clip = post::in_place(&clip);
     }

@@ -71,6 +71,43 @@ pub fn ground(skeleton: &Skeleton, clip: &Clip) -> Clip {
     with_root(clip, root)
 }
 
+/// `clip` with less foot skating: on each frame step, the root moves back by the mean horizontal
+/// step of the contact points that are planted (within 3 % of the standing height of the floor
+/// on both frames), so planted paws stay where they are and the body travels by what the legs
+/// push. Frames with no planted paw keep their own root step.
+pub fn clean_feet(skeleton: &Skeleton, clip: &Clip) -> Clip {
+    let contacts = canonical::contacts_of(skeleton);
+    let rest = crate::motion::fk::rest_world(skeleton);
+    let floor = canonical::contact_points(skeleton, &rest, &contacts)
+        .iter()
+        .map(|p| p.y)
+        .fold(f64::INFINITY, f64::min);
+    let height = (rest[0].translation.y - floor).max(1e-3);
+    let mut pose = Vec::new();
+    let points: Vec<Vec<DVec3>> = (0..clip.frames())
+        .map(|f| {
+            crate::motion::fk::pose_world(skeleton, clip, f, &mut pose);
+            canonical::contact_points(skeleton, &pose, &contacts)
+        })
+        .collect();
+    let mut offset = DVec3::ZERO;
+    let mut root = Vec::with_capacity(clip.frames());
+    root.push(clip.root_translation()[0]);
+    for f in 1..clip.frames() {
+        let planted: Vec<DVec3> = points[f - 1]
+            .iter()
+            .zip(&points[f])
+            .filter(|(a, b)| a.y.max(b.y) < 0.03 * height)
+            .map(|(a, b)| DVec3::new(b.x - a.x, 0.0, b.z - a.z))
+            .collect();
+        if !planted.is_empty() {
+            offset -= planted.iter().sum::<DVec3>() / planted.len() as f64;
+        }
+        root.push(clip.root_translation()[f] + offset);
+    }
+    with_root(clip, root)
+}
+
 /// `clip` with the root's horizontal motion removed (height kept).
 pub fn in_place(clip: &Clip) -> Clip {
     let root = clip

@@ -1,5 +1,5 @@
 //! `omg eval --quick` on the real dataset with the committed evaluator: the report is written,
-//! real motion scores as real (FID ≈ 0, R-precision well above chance), every number is in range,
+//! real motion scores as real (FID near 0 and below retrieval's, R-precision well above chance), every number is in range,
 //! and the same run gives the same numbers. Needs the real data and the text model.
 
 use std::path::Path;
@@ -53,7 +53,8 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
         .find(|r| r["system"] == "real motion")
         .unwrap();
     let m = |row: &serde_json::Value, k: &str| row["metrics"][k]["mean"].as_f64().unwrap();
-    assert!(m(real, "FID") < 1e-3, "real vs itself: {}", m(real, "FID"));
+    // The prompts weight each test window by its caption count, so not exactly the reference.
+    assert!(m(real, "FID") < 0.01, "real vs itself: {}", m(real, "FID"));
     assert!(
         m(real, "R@3") > 0.2,
         "evaluator near chance: R@3 {}",
@@ -68,6 +69,13 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
             assert!(m(row, "FID") >= 0.0 && m(row, "MM-Dist") > 0.0 && m(row, "Diversity") > 0.0);
         }
     }
+    let retrieval = id
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["system"] == "nearest-neighbour retrieval")
+        .unwrap();
+    assert!(m(real, "FID") < m(retrieval, "FID"), "real is not closest to real");
     let full = id
         .as_array()
         .unwrap()
