@@ -30,11 +30,11 @@ pub struct EvalArgs {
     /// The evaluator folder (written by `omg eval train-evaluator`).
     #[arg(long, default_value = "models/evaluator")]
     evaluator: PathBuf,
-    /// Systems, comma-separated: real, retrieval, full, text-only.
+    /// Systems, comma-separated: real, retrieval, full, full-clean-feet, text-only.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "real,retrieval,full,text-only"
+        default_value = "real,retrieval,full,full-clean-feet,text-only"
     )]
     systems: Vec<String>,
     /// A further checkpoint to score as NAME=DIR (ablations: no-ee, no-cons, mlp-head; a NAME

@@ -75,7 +75,10 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
         .iter()
         .find(|r| r["system"] == "nearest-neighbour retrieval")
         .unwrap();
-    assert!(m(real, "FID") < m(retrieval, "FID"), "real is not closest to real");
+    assert!(
+        m(real, "FID") < m(retrieval, "FID"),
+        "real is not closest to real"
+    );
     let full = id
         .as_array()
         .unwrap()
