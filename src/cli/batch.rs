@@ -49,7 +49,7 @@ pub enum Progress {
     Auto,
     /// One JSON event per line on stdout.
     Json,
-    /// Nothing but errors.
+    /// No progress output (`omg generate` still prints the paths of the files it wrote).
     None,
 }
 
