@@ -17,15 +17,9 @@ pub const DIM: usize = 21;
 /// Canonical (20 fps) frames per feature frame.
 pub const STRIDE: usize = 4;
 
-/// Standing height of `skeleton`: rest root height above the lowest rest contact, metres.
+/// Standing height of `skeleton` (see [`canonical::standing_height`]), metres.
 pub fn body_height(skeleton: &Skeleton) -> f64 {
-    let rest = fk::rest_world(skeleton);
-    let contacts = canonical::contacts_of(skeleton);
-    let floor = canonical::contact_points(skeleton, &rest, &contacts)
-        .iter()
-        .map(|p| p.y)
-        .fold(f64::INFINITY, f64::min);
-    (rest[0].translation.y - floor).max(1e-3)
+    canonical::standing_height(skeleton)
 }
 
 /// Evaluator features of a 20 fps `clip` on `skeleton`: `ceil(frames / STRIDE)` rows of [`DIM`].

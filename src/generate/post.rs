@@ -77,12 +77,7 @@ pub fn ground(skeleton: &Skeleton, clip: &Clip) -> Clip {
 /// push. Frames with no planted paw keep their own root step.
 pub fn clean_feet(skeleton: &Skeleton, clip: &Clip) -> Clip {
     let contacts = canonical::contacts_of(skeleton);
-    let rest = crate::motion::fk::rest_world(skeleton);
-    let floor = canonical::contact_points(skeleton, &rest, &contacts)
-        .iter()
-        .map(|p| p.y)
-        .fold(f64::INFINITY, f64::min);
-    let height = (rest[0].translation.y - floor).max(1e-3);
+    let height = canonical::standing_height(skeleton);
     let mut pose = Vec::new();
     let points: Vec<Vec<DVec3>> = (0..clip.frames())
         .map(|f| {
