@@ -51,6 +51,8 @@ struct Settings {
     out: Option<Spanned<String>>,
 }
 
+/// A `[[job]]` entry. It repeats [`Settings`]' fields (less `out`) instead of flattening them:
+/// serde's `flatten` cannot be combined with `deny_unknown_fields`, and unknown keys must fail.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct JobToml {

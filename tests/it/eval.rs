@@ -46,12 +46,14 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
     let tables = a["protocols"].as_array().unwrap();
     assert_eq!(tables.len(), 2);
     let id = &tables[0][1];
-    let real = id
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["system"] == "real motion")
-        .unwrap();
+    let system = |name: &str| {
+        id.as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["system"] == name)
+            .unwrap_or_else(|| panic!("no row for {name}"))
+    };
+    let real = system("real motion");
     let m = |row: &serde_json::Value, k: &str| row["metrics"][k]["mean"].as_f64().unwrap();
     // The prompts weight each test window by its caption count, so not exactly the reference.
     assert!(m(real, "FID") < 0.01, "real vs itself: {}", m(real, "FID"));
@@ -69,26 +71,13 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
             assert!(m(row, "FID") >= 0.0 && m(row, "MM-Dist") > 0.0 && m(row, "Diversity") > 0.0);
         }
     }
-    let retrieval = id
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["system"] == "nearest-neighbour retrieval")
-        .unwrap();
+    let retrieval = system("nearest-neighbour retrieval");
     assert!(
         m(real, "FID") < m(retrieval, "FID"),
         "real is not closest to real"
     );
-    let full = id
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["system"] == "omg (full model)")
-        .unwrap();
-    assert!(
-        full["metrics"]["MModality"]["mean"].as_f64().unwrap() > 0.0,
-        "seeds change nothing"
-    );
+    let full = system("omg (full model)");
+    assert!(m(full, "MModality") > 0.0, "seeds change nothing");
     let b = eval(&data, &dir.path().join("b"));
     assert_eq!(a["protocols"], b["protocols"], "same run, other numbers");
 }
