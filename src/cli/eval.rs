@@ -71,6 +71,22 @@ enum EvalCommand {
     },
 }
 
+/// The systems scored on the main checkpoint: key, report name, text-only, clean feet.
+const MODELS: [(&str, &str, bool, bool); 3] = [
+    ("full", "omg (full model)", false, false),
+    ("full-clean-feet", "omg, --clean-feet", false, true),
+    ("text-only", "omg, text-only rollout", true, false),
+];
+
+/// The baseline and ablations the issue asks for (each `pipelines/train-NAME.toml`), with what
+/// they change.
+const ABLATIONS: [(&str, &str); 4] = [
+    ("animal-only", "animal data only, text-only rollout"),
+    ("no-ee", "λ5 L_ee = 0"),
+    ("no-cons", "λ3 L_cons = 0"),
+    ("mlp-head", "MLP latent head"),
+];
+
 /// Runs `omg eval`.
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     if let Some(EvalCommand::TrainEvaluator {
@@ -115,7 +131,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         )
     })?;
     for s in &args.systems {
-        if !["real", "retrieval", "full", "full-clean-feet", "text-only"].contains(&s.as_str()) {
+        if !["real", "retrieval"].contains(&s.as_str()) && !MODELS.iter().any(|m| m.0 == s) {
             bail!(
                 "--systems: unknown system {s:?} (expected real, retrieval, full, \
                  full-clean-feet, text-only)"
@@ -151,36 +167,35 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         systems.push(match s.as_str() {
             "real" => System::Real,
             "retrieval" => System::Retrieval,
-            "full" => System::Model {
-                name: "omg (full model)".into(),
-                checkpoint: &main,
-                text_only: false,
-                clean_feet: false,
-            },
-            "full-clean-feet" => System::Model {
-                name: "omg, --clean-feet".into(),
-                checkpoint: &main,
-                text_only: false,
-                clean_feet: true,
-            },
-            _ => System::Model {
-                name: "omg, text-only rollout".into(),
-                checkpoint: &main,
-                text_only: true,
-                clean_feet: false,
-            },
+            key => {
+                let &(_, name, text_only, clean_feet) =
+                    MODELS.iter().find(|m| m.0 == key).expect("checked above");
+                System::Model {
+                    key: key.into(),
+                    name: name.into(),
+                    checkpoint: &main,
+                    text_only,
+                    clean_feet,
+                }
+            }
         });
     }
-    for (name, ck) in &ablations {
+    for (key, ck) in &ablations {
+        let name = ABLATIONS
+            .iter()
+            .find(|a| a.0 == key)
+            .map_or_else(|| key.clone(), |a| format!("{key}: {}", a.1));
         systems.push(System::Model {
-            name: name.clone(),
+            key: key.clone(),
+            name,
             checkpoint: ck,
-            text_only: name == "animal-only",
+            // A model trained without human data has no human latent to translate.
+            text_only: ck.config.model.animal_only,
             clean_feet: false,
         });
     }
     let mut missing = Vec::new();
-    for name in ["animal-only", "no-ee", "no-cons", "mlp-head"] {
+    for (name, _) in ABLATIONS {
         if !ablations.iter().any(|(n, _)| n == name) {
             missing.push((
                 name.to_string(),
@@ -218,7 +233,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     }
     let report = Report {
         omg_version: env!("CARGO_PKG_VERSION").into(),
-        command: std::env::args().collect::<Vec<_>>().join(" "),
+        // `omg` for argv[0], whatever path the binary ran from.
+        command: std::iter::once("omg".to_string())
+            .chain(std::env::args().skip(1))
+            .collect::<Vec<_>>()
+            .join(" "),
         seconds: start.elapsed().as_secs_f64(),
         checkpoint: format!("{} ({})", main.name, &main.sha256[..12]),
         evaluator: serde_json::to_value(&evaluator.cfg)?,

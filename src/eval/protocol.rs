@@ -10,6 +10,7 @@
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::data::canonical;
@@ -36,6 +37,8 @@ pub enum System<'a> {
     Retrieval,
     /// A checkpoint, driven by library human motion (the method) or by its text-only rollout.
     Model {
+        /// Its short key (`full`, `text-only`, `animal-only`, an ablation's name).
+        key: String,
         /// Its name in the report.
         name: String,
         /// The checkpoint.
@@ -48,6 +51,15 @@ pub enum System<'a> {
 }
 
 impl System<'_> {
+    /// Its short key in the JSON report: `real`, `retrieval`, or the model's key.
+    pub fn key(&self) -> String {
+        match self {
+            System::Real => "real".into(),
+            System::Retrieval => "retrieval".into(),
+            System::Model { key, .. } => key.clone(),
+        }
+    }
+
     /// Its name in the report.
     pub fn name(&self) -> String {
         match self {
@@ -99,7 +111,9 @@ pub struct Stat {
 /// One system's numbers on one protocol.
 #[derive(Clone, Debug, Serialize)]
 pub struct Row {
-    /// The system.
+    /// The system's key ([`System::key`]).
+    pub key: String,
+    /// The system's name.
     pub system: String,
     /// Metric name → value.
     pub metrics: BTreeMap<String, Stat>,
@@ -262,7 +276,17 @@ impl RetrievalIndex {
     }
 }
 
-/// Features and physical checks of one system's motion for `item` with `seed`.
+/// One system's motion for one prompt, as the metrics see it.
+struct Sampled {
+    /// Evaluator features.
+    features: Vec<[f32; super::features::DIM]>,
+    /// Physical checks.
+    physical: Physical,
+    /// The model found no human motion for the prompt and rolled D_t out from the text alone.
+    fell_back: bool,
+}
+
+/// One system's motion for `item` with `seed`.
 fn motion_of(
     system: &System,
     protocol: &Protocol,
@@ -270,15 +294,20 @@ fn motion_of(
     dog: (&Species, &Skeleton),
     item: &Item,
     seed: u64,
-) -> Result<(Vec<[f32; super::features::DIM]>, Physical)> {
+) -> Result<Sampled> {
+    let stored = |features: &[[f32; super::features::DIM]], physical: Physical| Sampled {
+        features: features.to_vec(),
+        physical,
+        fell_back: false,
+    };
     match system {
         System::Real => {
             let i = item.real.expect("real motion exists for this protocol");
-            Ok((protocol.real[i].clone(), protocol.real_physical[i]))
+            Ok(stored(&protocol.real[i], protocol.real_physical[i]))
         }
         System::Retrieval => {
             let i = retrieval.nearest(&item.embedding);
-            Ok((retrieval.features[i].clone(), retrieval.physical[i]))
+            Ok(stored(&retrieval.features[i], retrieval.physical[i]))
         }
         System::Model {
             checkpoint,
@@ -301,7 +330,11 @@ fn motion_of(
                 },
             };
             let g = generate::generate(checkpoint, &req, &item.embedding, &item.human_embedding)?;
-            Ok((motion_features(dog.1, &g.clip)?, physical(dog.1, &g.clip)))
+            Ok(Sampled {
+                features: motion_features(dog.1, &g.clip)?,
+                physical: physical(dog.1, &g.clip),
+                fell_back: !*text_only && matches!(g.source, generate::Source::TextOnly { .. }),
+            })
         }
     }
 }
@@ -328,17 +361,29 @@ pub fn evaluate(
         .collect();
     let reference: Vec<Vec<f32>> = evaluator.embed_motions(&reference)?.to_vec2().map_err(ce)?;
     let seeded = matches!(system, System::Model { .. });
+    let library = matches!(
+        system,
+        System::Model {
+            text_only: false,
+            ..
+        }
+    );
+    // Each prompt's motion depends on (prompt, seed) alone, so generating them in parallel and
+    // collecting in order gives the same numbers at any thread count.
+    let sample = |items: &[&Item], seed: u64| -> Result<Vec<Sampled>> {
+        items
+            .par_iter()
+            .map(|item| motion_of(system, protocol, retrieval, dog, item, seed))
+            .collect()
+    };
+    let all: Vec<&Item> = protocol.items.iter().collect();
     let mut per: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
     for rep in 0..settings.repetitions {
         let seed = rep as u64;
-        let mut feats = Vec::with_capacity(protocol.items.len());
-        let mut phys = Vec::with_capacity(protocol.items.len());
-        for item in &protocol.items {
-            let (f, p) = motion_of(system, protocol, retrieval, dog, item, seed)?;
-            feats.push(f);
-            phys.push(p);
-        }
-        let refs: Vec<&[[f32; super::features::DIM]]> = feats.iter().map(Vec::as_slice).collect();
+        let sampled = sample(&all, seed)?;
+        let phys: Vec<Physical> = sampled.iter().map(|s| s.physical).collect();
+        let refs: Vec<&[[f32; super::features::DIM]]> =
+            sampled.iter().map(|s| s.features.as_slice()).collect();
         let emb: Vec<Vec<f32>> = evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?;
         let mut rng = Rng(0x5eed ^ seed);
         let r = metrics::r_precision(&emb, &text_emb, settings.batch, &mut rng);
@@ -363,23 +408,34 @@ pub fn evaluate(
             "bone error",
             phys.iter().map(|p| p.bone_error).fold(0.0, f64::max),
         );
+        if library {
+            let fell_back = sampled.iter().filter(|s| s.fell_back).count();
+            put("text-only %", 100.0 * fell_back as f64 / n);
+        }
         if seeded {
-            let mut groups = Vec::new();
             let step = (protocol.items.len() / settings.mm_texts.max(1)).max(1);
-            for item in protocol.items.iter().step_by(step).take(settings.mm_texts) {
-                let mut g = Vec::new();
-                for s in 0..settings.mm_seeds {
-                    let seed = (rep * settings.mm_seeds + s) as u64;
-                    g.push(motion_of(system, protocol, retrieval, dog, item, seed)?.0);
-                }
+            let texts: Vec<&Item> = all
+                .iter()
+                .copied()
+                .step_by(step)
+                .take(settings.mm_texts)
+                .collect();
+            // Seed-major, so one parallel pass per seed.
+            let mut per_seed = Vec::with_capacity(settings.mm_seeds);
+            for s in 0..settings.mm_seeds {
+                per_seed.push(sample(&texts, (rep * settings.mm_seeds + s) as u64)?);
+            }
+            let mut groups = Vec::with_capacity(texts.len());
+            for t in 0..texts.len() {
                 let refs: Vec<&[[f32; super::features::DIM]]> =
-                    g.iter().map(Vec::as_slice).collect();
+                    per_seed.iter().map(|g| g[t].features.as_slice()).collect();
                 groups.push(evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?);
             }
             put("MModality", metrics::multimodality(&groups));
         }
     }
     Ok(Row {
+        key: system.key(),
         system: system.name(),
         metrics: per
             .into_iter()

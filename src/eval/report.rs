@@ -8,7 +8,7 @@ use serde::Serialize;
 use super::protocol::{Row, Settings};
 
 /// Columns of the tables, in order, and whether lower is better.
-const COLUMNS: [(&str, &str); 11] = [
+const COLUMNS: [(&str, &str); 12] = [
     ("R@1", "↑"),
     ("R@2", "↑"),
     ("R@3", "↑"),
@@ -20,6 +20,16 @@ const COLUMNS: [(&str, &str); 11] = [
     ("penetration cm", "↓"),
     ("jitter", "↓"),
     ("bone error", "↓"),
+    ("text-only %", ""),
+];
+
+/// The paper's Table 1 claims, checked on the out-of-distribution protocol: (metric, system
+/// expected better, system expected worse).
+const CLAIMS: [(&str, &str, &str); 4] = [
+    ("R@3", "full", "retrieval"),
+    ("MM-Dist", "full", "retrieval"),
+    ("R@3", "full", "animal-only"),
+    ("MM-Dist", "full", "animal-only"),
 ];
 
 /// Everything an evaluation measured.
@@ -66,12 +76,12 @@ impl Report {
             self.settings.mm_texts,
             self.settings.mm_seeds
         );
-        let _ = writeln!(s, "Evaluator retrieval on the real test split (text → motion, first caption of each window, among all windows of its domain): `{}`\n", self.evaluator["quality"]);
+        self.evaluator_quality(&mut s);
         for ((name, rows), (_, n)) in self.protocols.iter().zip(&self.items) {
             let _ = writeln!(s, "## {name} ({n} prompts)\n");
             let _ = write!(s, "| system |");
             for (c, dir) in COLUMNS {
-                let _ = write!(s, " {c} {dir} |");
+                let _ = write!(s, " {} |", format!("{c} {dir}").trim_end());
             }
             let _ = writeln!(s);
             let _ = writeln!(s, "|---|{}", "---:|".repeat(COLUMNS.len()));
@@ -91,6 +101,7 @@ impl Report {
             }
             let _ = writeln!(s);
         }
+        self.claims(&mut s);
         if !self.missing.is_empty() {
             let _ = writeln!(s, "## Not evaluated\n");
             for (name, why) in &self.missing {
@@ -108,8 +119,92 @@ impl Report {
              generations under different seeds; skate, the horizontal speed of paws in contact \
              (body heights per second); penetration, the mean depth of the lowest paw under the \
              floor; jitter, the mean jerk (body heights per s³); bone error, the largest \
-             relative change of a bone's length."
+             relative change of a bone's length (0 by construction: omg poses by rotations on \
+             fixed offsets); text-only %, the prompts for which no human motion matched well \
+             enough, so the model rolled D_t out from the text alone."
         );
         s
+    }
+
+    /// The evaluator's own text → motion retrieval on the real test split, as a table.
+    fn evaluator_quality(&self, s: &mut String) {
+        let Some(q) = self.evaluator["quality"].as_object() else {
+            return;
+        };
+        let _ = writeln!(
+            s,
+            "The evaluator's own text → motion retrieval on the real test split (the first \
+             caption of each window ranks all windows of its domain):\n"
+        );
+        let _ = writeln!(s, "| domain | windows | top-1 | top-3 | chance top-1 |");
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|");
+        for (domain, v) in q {
+            let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+            let _ = writeln!(
+                s,
+                "| {domain} | {} | {:.3} | {:.3} | {:.3} |",
+                v["motions"],
+                f("top1"),
+                f("top3"),
+                f("chance_top1")
+            );
+        }
+        let _ = writeln!(s);
+    }
+
+    /// The paper's out-of-distribution claims against these numbers.
+    fn claims(&self, s: &mut String) {
+        let Some((_, rows)) = self
+            .protocols
+            .iter()
+            .find(|(name, _)| name == "out-of-distribution")
+        else {
+            return;
+        };
+        let stat = |key: &str, metric: &str| {
+            rows.iter()
+                .find(|r| r.key == key)
+                .and_then(|r| r.metrics.get(metric))
+        };
+        let mut lines = Vec::new();
+        for (metric, better, worse) in CLAIMS {
+            let (Some(a), Some(b)) = (stat(better, metric), stat(worse, metric)) else {
+                continue;
+            };
+            let lower = metric == "MM-Dist";
+            let holds = if lower {
+                a.mean < b.mean
+            } else {
+                a.mean > b.mean
+            };
+            let apart = (a.mean - b.mean).abs() > a.ci + b.ci;
+            let verdict = match (holds, apart) {
+                (true, true) => "holds",
+                (true, false) => "holds, within the confidence intervals",
+                (false, true) => "**does not hold**",
+                (false, false) => "does not hold, within the confidence intervals",
+            };
+            lines.push(format!(
+                "- {better} {} {worse} on {metric} ({:.3} ± {:.3} vs {:.3} ± {:.3}): {verdict}",
+                if lower { "below" } else { "above" },
+                a.mean,
+                a.ci,
+                b.mean,
+                b.ci
+            ));
+        }
+        if lines.is_empty() {
+            return;
+        }
+        let _ = writeln!(
+            s,
+            "## The paper's claims, out of distribution\n\nTable 1 of the paper has the full \
+             model above retrieval and the animal-only model on R-precision and below them on \
+             MM-Dist. Here:\n"
+        );
+        for l in lines {
+            let _ = writeln!(s, "{l}");
+        }
+        let _ = writeln!(s);
     }
 }

@@ -1,24 +1,32 @@
 //! `omg eval --quick` on the real dataset with the committed evaluator: the report is written,
-//! real motion scores as real (FID near 0 and below retrieval's, R-precision well above chance), every number is in range,
-//! and the same run gives the same numbers. Needs the real data and the text model.
+//! real motion scores as real (FID near 0 and below retrieval's, R-precision well above chance),
+//! every number is in range, the paper's claims are checked in the Markdown, and the same run
+//! gives the same numbers on 1 thread as on 2. Needs the real data and the text model.
 
 use std::path::Path;
 
-use super::util::{data_dir, have_text_model, omg, scratch, text};
+use super::util::{data_dir, have_text_model, omg, omg_threads, scratch, text};
 
-fn eval(data: &Path, out: &Path) -> serde_json::Value {
-    let r = omg(&[
-        "eval",
-        "--quick",
-        "--data",
-        data.to_str().unwrap(),
-        "--systems",
-        "real,retrieval,full",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+fn eval(data: &Path, out: &Path, threads: usize) -> serde_json::Value {
+    let r = omg_threads(
+        &[
+            "eval",
+            "--quick",
+            "--data",
+            data.to_str().unwrap(),
+            "--systems",
+            "real,retrieval,full",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        threads,
+    );
     assert!(r.status.success(), "{}", text(&r));
-    assert!(out.join("eval.md").is_file());
+    let md = std::fs::read_to_string(out.join("eval.md")).unwrap();
+    assert!(
+        md.contains("- full above retrieval on R@3 ("),
+        "no claim check in\n{md}"
+    );
     let json = std::fs::read(out.join("eval.json")).unwrap();
     serde_json::from_slice(&json).unwrap()
 }
@@ -42,7 +50,7 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
         data.to_str().unwrap(),
     ]);
     assert!(r.status.success(), "{}", text(&r));
-    let a = eval(&data, &dir.path().join("a"));
+    let a = eval(&data, &dir.path().join("a"), 2);
     let tables = a["protocols"].as_array().unwrap();
     assert_eq!(tables.len(), 2);
     let id = &tables[0][1];
@@ -50,10 +58,10 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
         id.as_array()
             .unwrap()
             .iter()
-            .find(|r| r["system"] == name)
+            .find(|r| r["key"] == name)
             .unwrap_or_else(|| panic!("no row for {name}"))
     };
-    let real = system("real motion");
+    let real = system("real");
     let m = |row: &serde_json::Value, k: &str| row["metrics"][k]["mean"].as_f64().unwrap();
     // The prompts weight each test window by its caption count, so not exactly the reference.
     assert!(m(real, "FID") < 0.01, "real vs itself: {}", m(real, "FID"));
@@ -71,13 +79,19 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
             assert!(m(row, "FID") >= 0.0 && m(row, "MM-Dist") > 0.0 && m(row, "Diversity") > 0.0);
         }
     }
-    let retrieval = system("nearest-neighbour retrieval");
+    let retrieval = system("retrieval");
     assert!(
         m(real, "FID") < m(retrieval, "FID"),
         "real is not closest to real"
     );
-    let full = system("omg (full model)");
+    let full = system("full");
     assert!(m(full, "MModality") > 0.0, "seeds change nothing");
-    let b = eval(&data, &dir.path().join("b"));
-    assert_eq!(a["protocols"], b["protocols"], "same run, other numbers");
+    let fallback = m(full, "text-only %");
+    assert!((0.0..=100.0).contains(&fallback), "text-only % {fallback}");
+    assert!(real["metrics"].get("text-only %").is_none());
+    let b = eval(&data, &dir.path().join("b"), 1);
+    assert_eq!(
+        a["protocols"], b["protocols"],
+        "same run, other numbers on 1 thread"
+    );
 }

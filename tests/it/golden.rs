@@ -1,7 +1,7 @@
 //! Golden files for the three writers, produced by the real binary from `fixtures/tiny.bvh`.
 //! `OMG_BLESS=1 cargo test` rewrites them after an intended change.
 
-use super::util::{check_golden, omg, root, scratch, text};
+use super::util::{check_golden, omg, omg_threads, root, scratch, text};
 
 #[test]
 fn writers_match_golden_files() {
@@ -29,22 +29,20 @@ fn writers_match_golden_files() {
 fn writers_are_deterministic_across_threads() {
     let dir = scratch();
     let mut first = Vec::new();
-    for threads in ["1", "2", "1"] {
+    for threads in [1, 2, 1] {
         let o = dir.path().join(format!("w{threads}.usda"));
         let g = dir.path().join(format!("w{threads}.glb"));
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_omg"))
-            .env("RAYON_NUM_THREADS", threads)
-            .current_dir(root())
-            .args([
+        let out = omg_threads(
+            &[
                 "convert",
                 "fixtures/walker.bvh",
                 "-o",
                 o.to_str().unwrap(),
                 "-o",
                 g.to_str().unwrap(),
-            ])
-            .output()
-            .unwrap();
+            ],
+            threads,
+        );
         assert!(out.status.success(), "{}", text(&out));
         let bytes = (std::fs::read(&o).unwrap(), std::fs::read(&g).unwrap());
         if first.is_empty() {

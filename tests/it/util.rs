@@ -20,6 +20,17 @@ pub fn omg(args: &[&str]) -> Output {
         .expect("omg runs")
 }
 
+/// Runs `omg` with `args` on `threads` worker threads (`RAYON_NUM_THREADS`), for determinism
+/// checks.
+pub fn omg_threads(args: &[&str], threads: usize) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_omg"))
+        .env("RAYON_NUM_THREADS", threads.to_string())
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("omg runs")
+}
+
 /// Stdout and stderr of `out` as one string, for assertion messages.
 pub fn text(out: &Output) -> String {
     format!(
