@@ -9,8 +9,9 @@ use clap::{Args, Subcommand};
 
 use omg::data::store;
 use omg::eval::evaluator::{Evaluator, EvaluatorConfig};
-use omg::eval::protocol::{self, RetrievalIndex, Settings, System};
+use omg::eval::protocol::{self, Settings, System};
 use omg::eval::report::Report;
+use omg::eval::sources::Sources;
 use omg::generate::checkpoint::Checkpoint;
 use omg::io::atomic::write_atomic;
 use omg::text::cache::{self as text_cache, CachedEncoder};
@@ -30,15 +31,16 @@ pub struct EvalArgs {
     /// The evaluator folder (written by `omg eval train-evaluator`).
     #[arg(long, default_value = "models/evaluator")]
     evaluator: PathBuf,
-    /// Systems, comma-separated: real, retrieval, full, full-clean-feet, text-only.
+    /// Systems, comma-separated: real, retrieval, human-source (the library's human motion
+    /// before translation, a diagnostic), full, full-clean-feet, text-only.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "real,retrieval,full,full-clean-feet,text-only"
+        default_value = "real,retrieval,human-source,full,full-clean-feet,text-only"
     )]
     systems: Vec<String>,
-    /// A further checkpoint to score as NAME=DIR (ablations: no-ee, no-cons, mlp-head; a NAME
-    /// of animal-only is scored with its text-only rollout). Repeatable.
+    /// A further checkpoint to score as NAME=DIR (animal-only, no-ee, no-cons, mlp-head, or
+    /// any name; one trained with `animal_only` is scored by its text-only rollout). Repeatable.
     #[arg(long, value_name = "NAME=DIR")]
     ablation: Vec<String>,
     /// A smaller evaluation for CI: 3 repetitions, at most 64 prompts per protocol.
@@ -87,6 +89,13 @@ const ABLATIONS: [(&str, &str); 4] = [
     ("mlp-head", "MLP latent head"),
 ];
 
+/// The optimizer steps a checkpoint folder was trained for, from the `state.json` that
+/// `omg train` writes next to it (`None` when it is missing or unreadable).
+fn trained_steps(dir: &std::path::Path) -> Option<u64> {
+    let bytes = std::fs::read(dir.join("state.json")).ok()?;
+    serde_json::from_slice::<serde_json::Value>(&bytes).ok()?["step"].as_u64()
+}
+
 /// Runs `omg eval`.
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     if let Some(EvalCommand::TrainEvaluator {
@@ -131,9 +140,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         )
     })?;
     for s in &args.systems {
-        if !["real", "retrieval"].contains(&s.as_str()) && !MODELS.iter().any(|m| m.0 == s) {
+        if !["real", "retrieval", "human-source"].contains(&s.as_str())
+            && !MODELS.iter().any(|m| m.0 == s)
+        {
             bail!(
-                "--systems: unknown system {s:?} (expected real, retrieval, full, \
+                "--systems: unknown system {s:?} (expected real, retrieval, human-source, full, \
                  full-clean-feet, text-only)"
             );
         }
@@ -153,20 +164,25 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         max_items: if args.quick { 64 } else { 100_000 },
     };
     let protocols = protocol::protocols(&dataset, &registry, settings.max_items, &mut embed)?;
-    let retrieval = RetrievalIndex::new(&dataset, &mut embed)?;
+    let sources = Sources::new(&dataset, &mut embed)?;
     let main = Checkpoint::load(args.checkpoint.as_deref())?;
     let mut ablations = Vec::new();
     for a in &args.ablation {
         let Some((name, dir)) = a.split_once('=') else {
             bail!("--ablation {a:?}: expected NAME=DIR");
         };
-        ablations.push((name.to_string(), Checkpoint::load(Some(dir.as_ref()))?));
+        ablations.push((
+            name.to_string(),
+            Checkpoint::load(Some(dir.as_ref()))?,
+            trained_steps(dir.as_ref()),
+        ));
     }
     let mut systems: Vec<System> = Vec::new();
     for s in &args.systems {
         systems.push(match s.as_str() {
             "real" => System::Real,
             "retrieval" => System::Retrieval,
+            "human-source" => System::HumanSource(&main),
             key => {
                 let &(_, name, text_only, clean_feet) =
                     MODELS.iter().find(|m| m.0 == key).expect("checked above");
@@ -180,11 +196,14 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             }
         });
     }
-    for (key, ck) in &ablations {
-        let name = ABLATIONS
+    for (key, ck, steps) in &ablations {
+        let mut name = ABLATIONS
             .iter()
             .find(|a| a.0 == key)
             .map_or_else(|| key.clone(), |a| format!("{key}: {}", a.1));
+        if let Some(n) = steps {
+            name.push_str(&format!(", {n} steps"));
+        }
         systems.push(System::Model {
             key: key.clone(),
             name,
@@ -196,7 +215,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     }
     let mut missing = Vec::new();
     for (name, _) in ABLATIONS {
-        if !ablations.iter().any(|(n, _)| n == name) {
+        if !ablations.iter().any(|(n, _, _)| n == name) {
             missing.push((
                 name.to_string(),
                 format!(
@@ -213,14 +232,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
                 continue;
             }
             let t = Instant::now();
-            let row = protocol::evaluate(
-                s,
-                p,
-                &retrieval,
-                &evaluator,
-                (&dog, &dog_skeleton),
-                &settings,
-            )?;
+            let row =
+                protocol::evaluate(s, p, &sources, &evaluator, (&dog, &dog_skeleton), &settings)?;
             eprintln!(
                 "{}: {} in {:.1} s",
                 p.name,

@@ -4,6 +4,7 @@
 //! - [`evaluator`]: the contrastive text–motion evaluator (never shares weights with the model).
 //! - [`metrics`]: R-precision, FID, MM-Dist, Diversity, MModality, confidence intervals.
 //! - [`protocol`]: in- and out-of-distribution protocols and the systems compared.
+//! - [`sources`]: the motion the baselines and the human-source diagnostic draw on.
 //! - [`report`]: the Markdown and JSON reports.
 
 pub mod evaluator;
@@ -11,6 +12,7 @@ pub mod features;
 pub mod metrics;
 pub mod protocol;
 pub mod report;
+pub mod sources;
 
 use crate::data::canonical;
 use crate::data::store::Dataset;

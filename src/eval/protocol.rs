@@ -27,6 +27,7 @@ use crate::train::ce;
 use super::evaluator::Evaluator;
 use super::features::{motion_features, physical, Physical};
 use super::metrics;
+use super::sources::{windows, Sources};
 use super::Embed;
 
 /// A system under evaluation.
@@ -35,6 +36,9 @@ pub enum System<'a> {
     Real,
     /// The animal training window whose caption is nearest to the prompt (cosine).
     Retrieval,
+    /// A diagnostic: the human motion the checkpoint's library gives each prompt, before D_t
+    /// translates it, scored against the prompt's human version.
+    HumanSource(&'a Checkpoint),
     /// A checkpoint, driven by library human motion (the method) or by its text-only rollout.
     Model {
         /// Its short key (`full`, `text-only`, `animal-only`, an ablation's name).
@@ -56,6 +60,7 @@ impl System<'_> {
         match self {
             System::Real => "real".into(),
             System::Retrieval => "retrieval".into(),
+            System::HumanSource(_) => "human-source".into(),
             System::Model { key, .. } => key.clone(),
         }
     }
@@ -65,6 +70,7 @@ impl System<'_> {
         match self {
             System::Real => "real motion".into(),
             System::Retrieval => "nearest-neighbour retrieval".into(),
+            System::HumanSource(_) => "its human library motion, before translation".into(),
             System::Model { name, .. } => name.clone(),
         }
     }
@@ -134,20 +140,6 @@ pub struct Settings {
     pub mm_seeds: usize,
     /// Items used per protocol at most (all if larger than the protocol).
     pub max_items: usize,
-}
-
-/// Windows of `domain`/`split` as (clip, captions).
-fn windows(dataset: &Dataset, domain: &str, splits: &[&str]) -> Result<Vec<(Clip, Vec<String>)>> {
-    let index = &dataset.index.domains[domain];
-    let d = &dataset.domains[domain];
-    let mut out = Vec::new();
-    for w in &index.windows {
-        if splits.contains(&index.clips[w.clip].split.as_str()) {
-            let clip = canonical::window(&d.skeleton.skeleton, &d.clips[w.clip], w.start, w.len)?;
-            out.push((clip, w.captions.clone()));
-        }
-    }
-    Ok(out)
 }
 
 /// The two protocols on `dataset`; `embed` gives sentence embeddings.
@@ -236,46 +228,6 @@ pub fn protocols(
         .collect())
 }
 
-/// Nearest animal training window by caption similarity, for the retrieval baseline.
-pub struct RetrievalIndex {
-    features: Vec<Vec<[f32; super::features::DIM]>>,
-    physical: Vec<Physical>,
-    captions: Vec<(usize, Vec<f32>)>,
-}
-
-impl RetrievalIndex {
-    /// The index of the animal training split.
-    pub fn new(dataset: &Dataset, embed: &mut Embed) -> Result<RetrievalIndex> {
-        let skel = &dataset.domains["animal"].skeleton.skeleton;
-        let train = windows(dataset, "animal", &["train"])?;
-        let mut texts = Vec::new();
-        let mut owner = Vec::new();
-        for (i, (_, caps)) in train.iter().enumerate() {
-            for c in caps {
-                texts.push(c.as_str());
-                owner.push(i);
-            }
-        }
-        let vectors = embed(&texts)?;
-        Ok(RetrievalIndex {
-            features: train
-                .iter()
-                .map(|(c, _)| motion_features(skel, c))
-                .collect::<Result<_>>()?,
-            physical: train.iter().map(|(c, _)| physical(skel, c)).collect(),
-            captions: owner.into_iter().zip(vectors).collect(),
-        })
-    }
-
-    fn nearest(&self, query: &[f32]) -> usize {
-        let score = |v: &[f32]| v.iter().zip(query).map(|(a, b)| a * b).sum::<f32>();
-        self.captions
-            .iter()
-            .max_by(|a, b| score(&a.1).total_cmp(&score(&b.1)))
-            .map_or(0, |c| c.0)
-    }
-}
-
 /// One system's motion for one prompt, as the metrics see it.
 struct Sampled {
     /// Evaluator features.
@@ -290,7 +242,7 @@ struct Sampled {
 fn motion_of(
     system: &System,
     protocol: &Protocol,
-    retrieval: &RetrievalIndex,
+    sources: &Sources,
     dog: (&Species, &Skeleton),
     item: &Item,
     seed: u64,
@@ -306,8 +258,17 @@ fn motion_of(
             Ok(stored(&protocol.real[i], protocol.real_physical[i]))
         }
         System::Retrieval => {
-            let i = retrieval.nearest(&item.embedding);
-            Ok(stored(&retrieval.features[i], retrieval.physical[i]))
+            let (f, p) = sources.nearest(&item.embedding);
+            Ok(stored(f, p))
+        }
+        System::HumanSource(ck) => {
+            let (features, fell_back) =
+                sources.human_motion(ck, &item.human_embedding, item.frames, seed)?;
+            Ok(Sampled {
+                features,
+                physical: Physical::default(),
+                fell_back,
+            })
         }
         System::Model {
             checkpoint,
@@ -343,15 +304,24 @@ fn motion_of(
 pub fn evaluate(
     system: &System,
     protocol: &Protocol,
-    retrieval: &RetrievalIndex,
+    sources: &Sources,
     evaluator: &Evaluator,
     dog: (&Species, &Skeleton),
     settings: &Settings,
 ) -> Result<Row> {
+    // Human motion is scored against the prompt's human version, and has no animal FID or
+    // physical checks on the animal's terms.
+    let human = matches!(system, System::HumanSource(_));
     let texts: Vec<&[f32]> = protocol
         .items
         .iter()
-        .map(|i| i.embedding.as_slice())
+        .map(|i| {
+            if human {
+                i.human_embedding.as_slice()
+            } else {
+                i.embedding.as_slice()
+            }
+        })
         .collect();
     let text_emb: Vec<Vec<f32>> = evaluator.embed_texts(&texts)?.to_vec2().map_err(ce)?;
     let reference: Vec<&[[f32; super::features::DIM]]> = protocol
@@ -360,20 +330,20 @@ pub fn evaluate(
         .map(|&i| protocol.real[i].as_slice())
         .collect();
     let reference: Vec<Vec<f32>> = evaluator.embed_motions(&reference)?.to_vec2().map_err(ce)?;
-    let seeded = matches!(system, System::Model { .. });
+    let seeded = matches!(system, System::Model { .. } | System::HumanSource(_));
     let library = matches!(
         system,
         System::Model {
             text_only: false,
             ..
-        }
+        } | System::HumanSource(_)
     );
     // Each prompt's motion depends on (prompt, seed) alone, so generating them in parallel and
     // collecting in order gives the same numbers at any thread count.
     let sample = |items: &[&Item], seed: u64| -> Result<Vec<Sampled>> {
         items
             .par_iter()
-            .map(|item| motion_of(system, protocol, retrieval, dog, item, seed))
+            .map(|item| motion_of(system, protocol, sources, dog, item, seed))
             .collect()
     };
     let all: Vec<&Item> = protocol.items.iter().collect();
@@ -391,23 +361,27 @@ pub fn evaluate(
         put("R@1", r[0]);
         put("R@2", r[1]);
         put("R@3", r[2]);
-        put("FID", metrics::fid(&emb, &reference));
+        if !human {
+            put("FID", metrics::fid(&emb, &reference));
+        }
         put("MM-Dist", metrics::mm_dist(&emb, &text_emb));
         put(
             "Diversity",
             metrics::diversity(&emb, settings.diversity_pairs, &mut rng),
         );
         let n = phys.len().max(1) as f64;
-        put("skate", phys.iter().map(|p| p.skate).sum::<f64>() / n);
-        put(
-            "penetration cm",
-            phys.iter().map(|p| p.penetration_cm).sum::<f64>() / n,
-        );
-        put("jitter", phys.iter().map(|p| p.jitter).sum::<f64>() / n);
-        put(
-            "bone error",
-            phys.iter().map(|p| p.bone_error).fold(0.0, f64::max),
-        );
+        if !human {
+            put("skate", phys.iter().map(|p| p.skate).sum::<f64>() / n);
+            put(
+                "penetration cm",
+                phys.iter().map(|p| p.penetration_cm).sum::<f64>() / n,
+            );
+            put("jitter", phys.iter().map(|p| p.jitter).sum::<f64>() / n);
+            put(
+                "bone error",
+                phys.iter().map(|p| p.bone_error).fold(0.0, f64::max),
+            );
+        }
         if library {
             let fell_back = sampled.iter().filter(|s| s.fell_back).count();
             put("text-only %", 100.0 * fell_back as f64 / n);

@@ -185,58 +185,37 @@ pub fn generate(
             let reason = "text-only requested".to_string();
             (z, want, Source::TextOnly { reason })
         }
-        Motion::Library => {
-            let ranked = ck.library.rank(human_text, want);
-            match ranked.first() {
-                Some(best) if best.similarity >= retrieval::MIN_SIMILARITY => {
-                    let k = ranked
-                        .iter()
-                        .take(retrieval::TOP_K)
-                        .take_while(|m| {
-                            m.similarity >= retrieval::MIN_SIMILARITY
-                                && m.similarity >= best.similarity - retrieval::CLOSE
-                        })
-                        .count();
-                    // Seeds 0..k pick the matches in order (seed 0 the best); further seeds
-                    // also start the motion at a seeded latent frame when it is long enough.
-                    let rank = (req.seed % k as u64) as usize;
-                    let m = &ranked[rank];
-                    let entry = &ck.library.entries[m.entry];
-                    let l = entry.latent_frames.min(want.div_ceil(POOL));
-                    let start = if req.seed >= k as u64 {
-                        Rng(req.seed).below(entry.latent_frames - l + 1)
-                    } else {
-                        0
-                    };
-                    let latent =
-                        ck.library.latent(m.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
-                    let z_h = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
-                    let z = translate(ck, &text, &z_h)?;
-                    let source = Source::Library {
-                        id: entry.id.clone(),
-                        caption: m.caption.clone(),
-                        similarity: m.similarity,
-                        rank,
-                        start_frame: start * POOL,
-                    };
-                    let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
-                    (z, valid.min(want).max(1), source)
-                }
-                best => {
-                    let l = want.div_ceil(POOL);
-                    let z = rollout(ck, &text, l, req.seed)?;
-                    let reason = match best {
-                        Some(b) => format!(
-                            "no library motion fits (best similarity {:.3} < {})",
-                            b.similarity,
-                            retrieval::MIN_SIMILARITY
-                        ),
-                        None => "the library is empty".into(),
-                    };
-                    (z, want, Source::TextOnly { reason })
-                }
+        Motion::Library => match ck.library.choose(human_text, want, req.seed) {
+            Ok(c) => {
+                let (start, l) = (c.start, c.latent_frames);
+                let entry = &ck.library.entries[c.pick.entry];
+                let latent =
+                    ck.library.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
+                let z_h = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
+                let z = translate(ck, &text, &z_h)?;
+                let source = Source::Library {
+                    id: entry.id.clone(),
+                    caption: c.pick.caption,
+                    similarity: c.pick.similarity,
+                    rank: c.rank,
+                    start_frame: start * POOL,
+                };
+                let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
+                (z, valid.min(want).max(1), source)
             }
-        }
+            Err(best) => {
+                let l = want.div_ceil(POOL);
+                let z = rollout(ck, &text, l, req.seed)?;
+                let reason = match best {
+                    Some(b) => format!(
+                        "no library motion fits (best similarity {b:.3} < {})",
+                        retrieval::MIN_SIMILARITY
+                    ),
+                    None => "the library is empty".into(),
+                };
+                (z, want, Source::TextOnly { reason })
+            }
+        },
         Motion::Clip(clip, path) => {
             let frames = clip.frames().min(want);
             let t = frames.div_ceil(POOL) * POOL;

@@ -6,6 +6,7 @@ use std::path::Path;
 use candle_core::Device;
 
 use crate::error::{Error, Result};
+use crate::model::autoencoder::POOL;
 use crate::train::library::Entry;
 
 /// How many of the best matches a seed chooses among.
@@ -47,7 +48,58 @@ pub struct Match {
     pub similarity: f32,
 }
 
+/// The library window a prompt's seed picks, and the part of it used.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Choice {
+    /// The match picked.
+    pub pick: Match,
+    /// Its place among the close matches (0 = best).
+    pub rank: usize,
+    /// First latent frame used (a latent frame is 4 frames at 20 fps).
+    pub start: usize,
+    /// Latent frames used.
+    pub latent_frames: usize,
+}
+
 impl Library {
+    /// The window for a prompt whose human version embeds as `query` (a unit vector), wanting
+    /// `frames` frames (20 fps; [`Library::rank`] prefers windows that long): seeds 0..k pick the k close matches (at most [`TOP_K`],
+    /// each within [`CLOSE`] of the best and at least [`MIN_SIMILARITY`]) in order, seed 0 the
+    /// best; seeds from k on also start at a seeded latent frame when the window is long enough.
+    /// `Err` carries the best similarity when nothing fits (`None` for an empty library).
+    pub fn choose(
+        &self,
+        query: &[f32],
+        frames: usize,
+        seed: u64,
+    ) -> std::result::Result<Choice, Option<f32>> {
+        let ranked = self.rank(query, frames);
+        let best = match ranked.first() {
+            Some(b) if b.similarity >= MIN_SIMILARITY => b.similarity,
+            b => return Err(b.map(|b| b.similarity)),
+        };
+        let k = ranked
+            .iter()
+            .take(TOP_K)
+            .take_while(|m| m.similarity >= MIN_SIMILARITY && m.similarity >= best - CLOSE)
+            .count();
+        let rank = (seed % k as u64) as usize;
+        let pick = ranked[rank].clone();
+        let available = self.entries[pick.entry].latent_frames;
+        let used = available.min(frames.div_ceil(POOL));
+        let start = if seed >= k as u64 {
+            crate::train::batch::Rng(seed).below(available - used + 1)
+        } else {
+            0
+        };
+        Ok(Choice {
+            pick,
+            rank,
+            start,
+            latent_frames: used,
+        })
+    }
+
     /// A library from the bytes of `human-library.json` and `human-library.safetensors`.
     pub fn parse(
         json: &[u8],

@@ -15,7 +15,7 @@ fn eval(data: &Path, out: &Path, threads: usize) -> serde_json::Value {
             "--data",
             data.to_str().unwrap(),
             "--systems",
-            "real,retrieval,full",
+            "real,retrieval,human-source,full",
             "--out",
             out.to_str().unwrap(),
         ],
@@ -76,7 +76,11 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
                 assert!((0.0..=1.0).contains(&m(row, k)), "{row}");
             }
             assert!(m(row, "R@1") <= m(row, "R@2") && m(row, "R@2") <= m(row, "R@3"));
-            assert!(m(row, "FID") >= 0.0 && m(row, "MM-Dist") > 0.0 && m(row, "Diversity") > 0.0);
+            assert!(m(row, "MM-Dist") > 0.0 && m(row, "Diversity") > 0.0);
+            // Human motion has no FID against animal motion.
+            let fid = row["metrics"].get("FID");
+            assert_eq!(fid.is_none(), row["key"] == "human-source", "{row}");
+            assert!(fid.is_none() || m(row, "FID") >= 0.0);
         }
     }
     let retrieval = system("retrieval");
