@@ -202,3 +202,74 @@ impl Library {
         &self.latents[e.offset * frame..(e.offset + e.latent_frames) * frame]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A library of one caption per window, with the given similarities to the query (1, 0)
+    /// and lengths in frames.
+    fn library(windows: &[(f32, usize)]) -> Library {
+        let mut embeddings = Vec::new();
+        let mut entries = Vec::new();
+        let mut offset = 0;
+        for (i, &(sim, frames)) in windows.iter().enumerate() {
+            embeddings.extend([sim, (1.0 - sim * sim).sqrt()]);
+            let latent_frames = frames.div_ceil(POOL);
+            entries.push(Entry {
+                id: format!("human/w{i}/0000"),
+                frames,
+                offset,
+                latent_frames,
+                captions: vec![format!("caption {i}")],
+                rows: vec![i],
+            });
+            offset += latent_frames;
+        }
+        Library {
+            entries,
+            embeddings,
+            dim: 2,
+            latents: vec![0.0; offset * 7],
+            latent_dim: 1,
+            rms: 0.0,
+        }
+    }
+
+    const QUERY: [f32; 2] = [1.0, 0.0];
+
+    #[test]
+    fn seeds_cycle_through_the_close_matches_then_shift_the_start() {
+        // Window 2 is more than CLOSE below the best, window 3 below MIN_SIMILARITY.
+        let lib = library(&[(0.9, 120), (0.85, 120), (0.7, 120), (0.5, 120)]);
+        let pick = |seed| lib.choose(&QUERY, 40, seed).unwrap();
+        assert_eq!((pick(0).pick.entry, pick(0).rank), (0, 0));
+        assert_eq!((pick(1).pick.entry, pick(1).rank), (1, 1));
+        assert_eq!((pick(0).start, pick(1).start), (0, 0));
+        assert_eq!(pick(0).latent_frames, 10);
+        // From seed k = 2 on the matches repeat with seeded starts inside the window.
+        let starts: Vec<usize> = (2..12).map(|s| pick(s).start).collect();
+        assert!(starts.iter().all(|&s| s + 10 <= 30), "{starts:?}");
+        assert!(starts.iter().any(|&s| s > 0), "{starts:?}");
+        assert_eq!(pick(7).pick.entry, 1);
+        assert_eq!(pick(7), pick(7));
+    }
+
+    #[test]
+    fn nothing_fits_below_the_threshold_or_in_an_empty_library() {
+        let lib = library(&[(0.5, 120), (0.3, 120)]);
+        assert_eq!(lib.choose(&QUERY, 40, 0), Err(Some(0.5)));
+        assert_eq!(library(&[]).choose(&QUERY, 40, 0), Err(None));
+    }
+
+    #[test]
+    fn long_enough_windows_win_over_equally_fitting_short_ones() {
+        let lib = library(&[(0.8, 40), (0.78, 160)]);
+        let ranked = lib.rank(&QUERY, 160);
+        assert_eq!(ranked[0].entry, 1);
+        assert_eq!(lib.rank(&QUERY, 40)[0].entry, 0);
+        // A short window uses all its latent frames.
+        let c = lib.choose(&QUERY, 160, 0).unwrap();
+        assert_eq!((c.pick.entry, c.latent_frames), (1, 40));
+    }
+}
