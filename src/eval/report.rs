@@ -102,6 +102,7 @@ impl Report {
             let _ = writeln!(s);
         }
         self.claims(&mut s);
+        self.ablations(&mut s);
         if !self.missing.is_empty() {
             let _ = writeln!(s, "## Not evaluated\n");
             for (name, why) in &self.missing {
@@ -152,6 +153,40 @@ impl Report {
         let _ = writeln!(s);
     }
 
+    /// The paper's Table 3 layout: the full model and its ablations on out-of-distribution
+    /// R@1, MM-Dist and Diversity.
+    fn ablations(&self, s: &mut String) {
+        let Some((_, rows)) = self
+            .protocols
+            .iter()
+            .find(|(name, _)| name == "out-of-distribution")
+        else {
+            return;
+        };
+        let picked: Vec<&Row> = rows
+            .iter()
+            .filter(|r| ["full", "no-ee", "no-cons", "mlp-head"].contains(&r.key.as_str()))
+            .collect();
+        if !picked.iter().any(|r| r.key != "full") {
+            return;
+        }
+        let _ = writeln!(
+            s,
+            "## Ablations, out of distribution (the paper's Table 3)\n\n\
+             | configuration | R@1 ↑ | MM-Dist ↓ | Diversity |\n|---|---:|---:|---:|"
+        );
+        for r in picked {
+            let _ = write!(s, "| {} |", r.system);
+            for c in ["R@1", "MM-Dist", "Diversity"] {
+                if let Some(m) = r.metrics.get(c) {
+                    let _ = write!(s, " {:.3} ± {:.3} |", m.mean, m.ci);
+                }
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s);
+    }
+
     /// The paper's out-of-distribution claims against these numbers.
     fn claims(&self, s: &mut String) {
         let Some((_, rows)) = self
@@ -198,13 +233,89 @@ impl Report {
         }
         let _ = writeln!(
             s,
-            "## The paper's claims, out of distribution\n\nTable 1 of the paper has the full \
-             model above retrieval and the animal-only model on R-precision and below them on \
-             MM-Dist. Here:\n"
+            "## The paper's claims, out of distribution\n\nIn the paper's Table 1 the full \
+             model beats text-to-motion models trained on animal data alone (MDM, \
+             MotionDiffuse, T2M-GPT, MotionGPT) most clearly out of distribution. The same \
+             claim against nearest-neighbour retrieval and the animal-only model of the same \
+             network — higher R@3, lower MM-Dist:\n"
         );
         for l in lines {
             let _ = writeln!(s, "{l}");
         }
         let _ = writeln!(s);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::protocol::Stat;
+
+    fn row(key: &str, r3: (f64, f64), mm: (f64, f64)) -> Row {
+        let mut metrics = std::collections::BTreeMap::new();
+        for (k, (mean, ci)) in [("R@1", r3), ("R@3", r3), ("MM-Dist", mm), ("Diversity", mm)] {
+            metrics.insert(k.to_string(), Stat { mean, ci });
+        }
+        Row {
+            key: key.into(),
+            system: format!("system {key}"),
+            metrics,
+        }
+    }
+
+    fn report(rows: Vec<Row>) -> Report {
+        Report {
+            omg_version: "0".into(),
+            command: "omg eval".into(),
+            seconds: 1.0,
+            checkpoint: "test".into(),
+            evaluator: serde_json::Value::Null,
+            settings: Settings {
+                repetitions: 2,
+                batch: 32,
+                diversity_pairs: 10,
+                mm_texts: 1,
+                mm_seeds: 2,
+                max_items: 10,
+            },
+            items: vec![("out-of-distribution".into(), 5)],
+            protocols: vec![("out-of-distribution".into(), rows)],
+            missing: vec![],
+        }
+    }
+
+    #[test]
+    fn claims_say_whether_they_hold_and_whether_the_intervals_overlap() {
+        let md = report(vec![
+            row("full", (0.2, 0.01), (1.3, 0.01)),
+            row("retrieval", (0.4, 0.01), (1.1, 0.01)),
+            row("animal-only", (0.19, 0.02), (1.5, 0.01)),
+        ])
+        .markdown();
+        assert!(md.contains(
+            "- full above retrieval on R@3 (0.200 ± 0.010 vs 0.400 ± 0.010): **does not hold**"
+        ));
+        assert!(md.contains(
+            "- full below retrieval on MM-Dist (1.300 ± 0.010 vs 1.100 ± 0.010): **does not hold**"
+        ));
+        assert!(md.contains(
+            "- full above animal-only on R@3 (0.200 ± 0.010 vs 0.190 ± 0.020): holds, within the confidence intervals"
+        ));
+        assert!(md.contains(
+            "- full below animal-only on MM-Dist (1.300 ± 0.010 vs 1.500 ± 0.010): holds\n"
+        ));
+        // No ablation rows, no Table 3.
+        assert!(!md.contains("Table 3)"));
+    }
+
+    #[test]
+    fn ablations_get_the_table_3_layout_and_missing_systems_no_claims() {
+        let md = report(vec![
+            row("full", (0.2, 0.01), (1.3, 0.01)),
+            row("no-ee", (0.1, 0.01), (1.4, 0.01)),
+        ])
+        .markdown();
+        assert!(md.contains("| system no-ee | 0.100 ± 0.010 | 1.400 ± 0.010 | 1.400 ± 0.010 |"));
+        assert!(!md.contains("The same claim"), "{md}");
     }
 }
