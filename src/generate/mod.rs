@@ -257,15 +257,18 @@ pub fn generate(
 pub const ROLLOUT_NOISE: f64 = 0.1;
 
 /// The text-only rollout of `l` latent frames; seeds other than 0 add Gaussian noise of
-/// [`ROLLOUT_NOISE`] × the latent's scale (the library's RMS) to each frame fed back.
+/// [`ROLLOUT_NOISE`] × each frame's own RMS to the frame before it is fed back. (The frame's
+/// scale, not the human library's: a model trained on animal data alone has an untrained human
+/// encoder, so its library says nothing about the animal latent's scale.)
 fn rollout(ck: &Checkpoint, text: &Tensor, l: usize, seed: u64) -> Result<Tensor> {
     let width = 7 * ck.config.model.latent_dim;
-    let scale = ROLLOUT_NOISE * ck.library.latent_rms() as f64;
     let rng = std::cell::RefCell::new(Rng(seed));
-    let noise = |_k: usize| -> candle_core::Result<Option<Tensor>> {
+    let noise = |_k: usize, frame: &Tensor| -> candle_core::Result<Option<Tensor>> {
         if seed == 0 {
             return Ok(None);
         }
+        let rms = frame.sqr()?.mean_all()?.sqrt()?.to_scalar::<f32>()? as f64;
+        let scale = ROLLOUT_NOISE * rms;
         let mut r = rng.borrow_mut();
         let values: Vec<f32> = (0..width)
             .map(|_| (gaussian(&mut r) * scale) as f32)

@@ -33,8 +33,6 @@ pub struct Library {
     latents: Vec<f32>,
     /// Width of a primal slot of the latent.
     latent_dim: usize,
-    /// Root mean square of the latents.
-    rms: f32,
 }
 
 /// One library window ranked against a query.
@@ -140,10 +138,7 @@ impl Library {
                 ));
             }
         }
-        let n = latents.len().max(1) as f64;
-        let rms = (latents.iter().map(|v| (*v as f64).powi(2)).sum::<f64>() / n).sqrt() as f32;
         Ok(Library {
-            rms,
             entries,
             embeddings,
             dim: edims[1],
@@ -190,11 +185,6 @@ impl Library {
         e.iter().zip(query).map(|(a, b)| a * b).sum()
     }
 
-    /// Root mean square of all latent values (the latent's scale).
-    pub fn latent_rms(&self) -> f32 {
-        self.rms
-    }
-
     /// The latent of entry `i`: `latent_frames × 7 × latent_dim` floats.
     pub fn latent(&self, i: usize) -> &[f32] {
         let e = &self.entries[i];
@@ -232,7 +222,6 @@ mod tests {
             dim: 2,
             latents: vec![0.0; offset * 7],
             latent_dim: 1,
-            rms: 0.0,
         }
     }
 

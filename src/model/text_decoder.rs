@@ -62,17 +62,18 @@ impl TextDecoder {
     /// Autoregressive rollout of `frames` latent frames from `text` `(batch, text_dim)` alone:
     /// `(batch, frames, 7, f_z)`.
     pub fn rollout(&self, text: &Tensor, frames: usize) -> Result<Tensor> {
-        self.rollout_noisy(text, frames, |_| Ok(None))
+        self.rollout_noisy(text, frames, |_, _| Ok(None))
     }
 
-    /// [`TextDecoder::rollout`] where `noise(k)` may give a tensor `(batch, 1, 7·f_z)` added to
-    /// latent frame `k` before it is fed back (seeded variation of a rollout). Each step runs
-    /// only the new token, with the attention keys and values of the earlier ones cached.
+    /// [`TextDecoder::rollout`] where `noise(k, frame)` may give a tensor `(batch, 1, 7·f_z)`
+    /// added to latent frame `k` (`frame`, the same shape) before it is fed back (seeded
+    /// variation of a rollout). Each step runs only the new token, with the attention keys and
+    /// values of the earlier ones cached.
     pub fn rollout_noisy(
         &self,
         text: &Tensor,
         frames: usize,
-        noise: impl Fn(usize) -> Result<Option<Tensor>>,
+        noise: impl Fn(usize, &Tensor) -> Result<Option<Tensor>>,
     ) -> Result<Tensor> {
         let b = text.dim(0)?;
         let dev = text.device();
@@ -83,7 +84,7 @@ impl TextDecoder {
         for k in 0..frames {
             let x = token.broadcast_add(&pos.narrow(0, k, 1)?)?;
             let mut next = self.out.forward(&self.tf.step(&x, &mut caches)?)?;
-            if let Some(e) = noise(k)? {
+            if let Some(e) = noise(k, &next)? {
                 next = next.broadcast_add(&e)?;
             }
             token = self.z_in.forward(&next)?;

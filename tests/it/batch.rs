@@ -1,7 +1,7 @@
 //! `omg generate` and `omg batch` through the real binary with the shipped checkpoint: files and
 //! manifest, exact frame counts, feet on the floor, determinism across `--jobs`, resume after a
 //! kill, shards and their merge, failures that spare other tasks, safe file names, and job-file
-//! errors with line and column. Needs the text model (skipped with a reason otherwise).
+//! errors with line and column, text-only rollouts that vary by seed. Needs the text model (skipped with a reason otherwise).
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -53,6 +53,45 @@ prompts = ["a cat runs fast"]
 species = ["cat"]
 seeds = [3]
 "#;
+
+#[test]
+fn text_only_rollouts_vary_by_seed_and_repeat_exactly() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let run = |seed: &str, name: &str| {
+        let out = dir.path().join(name);
+        let r = omg(&[
+            "generate",
+            "a dog trots forward",
+            "--species",
+            "dog",
+            "--text-only",
+            "--seed",
+            seed,
+            "--formats",
+            "bvh",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(r.status.success(), "{}", text(&r));
+        let m = Manifest::read(&out.join("manifest.json")).unwrap();
+        let file = bvh::read(&out.join(&m.tasks[0].files[0].path), Default::default()).unwrap();
+        fk::positions(&file.skeleton, &file.clip)
+    };
+    let (plain, a, b) = (run("0", "s0"), run("1", "s1"), run("1", "s1-again"));
+    assert_eq!(a, b, "seed 1 twice gave two motions");
+    let moved = plain
+        .iter()
+        .zip(&a)
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0, f64::max);
+    assert!(
+        moved > 1e-3,
+        "seed 1 changes the rollout by {moved} m at most"
+    );
+}
 
 #[test]
 fn generate_writes_files_of_the_asked_length_on_the_floor() {
