@@ -1,7 +1,8 @@
 //! `omg generate` and `omg batch` through the real binary with the shipped checkpoint: files and
 //! manifest, exact frame counts, feet on the floor, determinism across `--jobs`, resume after a
 //! kill, shards and their merge, failures that spare other tasks, safe file names, and job-file
-//! errors with line and column, text-only rollouts that vary by seed. Needs the text model (skipped with a reason otherwise).
+//! errors with line and column, text-only rollouts that vary by seed. Needs the text model
+//! (skipped with a reason otherwise).
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
