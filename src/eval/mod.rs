@@ -14,7 +14,6 @@ pub mod protocol;
 pub mod report;
 pub mod sources;
 
-use crate::data::canonical;
 use crate::data::store::Dataset;
 use crate::error::Result;
 use crate::train::ce;
@@ -28,19 +27,14 @@ use features::motion_features;
 /// The samples of `split` (both domains): features and caption embeddings.
 pub fn samples(dataset: &Dataset, split: &str, embed: &mut Embed) -> Result<Vec<(String, Sample)>> {
     let mut out = Vec::new();
-    for (domain, index) in &dataset.index.domains {
-        let d = &dataset.domains[domain];
-        let skel = &d.skeleton.skeleton;
+    for domain in dataset.index.domains.keys() {
+        let skel = &dataset.domains[domain].skeleton.skeleton;
+        let windows = sources::windows(dataset, domain, &[split])?;
         let mut texts = Vec::new();
         let mut motions = Vec::new();
-        for w in index
-            .windows
-            .iter()
-            .filter(|w| index.clips[w.clip].split == split)
-        {
-            let clip = canonical::window(skel, &d.clips[w.clip], w.start, w.len)?;
-            motions.push((motion_features(skel, &clip)?, w.captions.len()));
-            texts.extend(w.captions.iter().map(String::as_str));
+        for (clip, captions) in &windows {
+            motions.push((motion_features(skel, clip)?, captions.len()));
+            texts.extend(captions.iter().map(String::as_str));
         }
         let vectors = embed(&texts)?;
         let mut at = 0;
