@@ -177,9 +177,8 @@ fn unknown_output_extension_writes_nothing() {
 fn missing_input_names_the_file() {
     let out = omg(&["inspect", "no/such.bvh"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("no/such.bvh"),
-        "{}",
-        text(&out)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no/such.bvh"), "{}", text(&out));
+    // The reason once, not again from the error chain.
+    assert_eq!(err.matches("os error 2").count(), 1, "{}", text(&out));
 }
