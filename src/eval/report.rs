@@ -153,14 +153,18 @@ impl Report {
         let _ = writeln!(s);
     }
 
+    /// The rows of the out-of-distribution protocol, if it ran.
+    fn out_of_distribution(&self) -> Option<&[Row]> {
+        self.protocols
+            .iter()
+            .find(|(name, _)| name == "out-of-distribution")
+            .map(|(_, rows)| rows.as_slice())
+    }
+
     /// The paper's Table 3 layout: the full model and its ablations on out-of-distribution
     /// R@1, MM-Dist and Diversity.
     fn ablations(&self, s: &mut String) {
-        let Some((_, rows)) = self
-            .protocols
-            .iter()
-            .find(|(name, _)| name == "out-of-distribution")
-        else {
+        let Some(rows) = self.out_of_distribution() else {
             return;
         };
         let picked: Vec<&Row> = rows
@@ -189,11 +193,7 @@ impl Report {
 
     /// The paper's out-of-distribution claims against these numbers.
     fn claims(&self, s: &mut String) {
-        let Some((_, rows)) = self
-            .protocols
-            .iter()
-            .find(|(name, _)| name == "out-of-distribution")
-        else {
+        let Some(rows) = self.out_of_distribution() else {
             return;
         };
         let stat = |key: &str, metric: &str| {
