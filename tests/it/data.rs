@@ -9,7 +9,7 @@ use omg::data::store::{self, Dataset};
 use omg::io::bvh::{read, ReadOptions};
 use omg::motion::{fk, skeleton_file};
 
-use super::util::{data_dir, omg, omg_threads, scratch, text};
+use super::util::{build_dataset, data_dir, omg, scratch, text};
 
 /// The dataset of the real captures, built once per test run.
 fn dataset() -> Option<&'static Dataset> {
@@ -273,20 +273,7 @@ fn dataset_files_are_deterministic_and_read_back() {
     let dir = scratch();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     for (out, threads) in [(&a, 1), (&b, 2)] {
-        let run = omg_threads(
-            &[
-                "data",
-                "build",
-                "--animal",
-                data.join("dog-mann").to_str().unwrap(),
-                "--human",
-                data.join("human-bandai").to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            threads,
-        );
-        assert!(run.status.success(), "{}", text(&run));
+        build_dataset(&data, out, threads);
     }
     for f in [
         "index.json",

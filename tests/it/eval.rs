@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use super::util::{data_dir, have_text_model, omg, omg_threads, scratch, text};
+use super::util::{build_dataset, data_dir, have_text_model, omg_threads, scratch, text};
 
 fn eval(data: &Path, out: &Path, threads: usize) -> serde_json::Value {
     let r = omg_threads(
@@ -39,17 +39,7 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
     }
     let dir = scratch();
     let data = dir.path().join("ds");
-    let r = omg(&[
-        "data",
-        "build",
-        "--animal",
-        shared.join("dog-mann").to_str().unwrap(),
-        "--human",
-        shared.join("human-bandai").to_str().unwrap(),
-        "--out",
-        data.to_str().unwrap(),
-    ]);
-    assert!(r.status.success(), "{}", text(&r));
+    build_dataset(&shared, &data, 2);
     let a = eval(&data, &dir.path().join("a"), 2);
     let tables = a["protocols"].as_array().unwrap();
     assert_eq!(tables.len(), 2);

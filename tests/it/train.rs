@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::util::{data_dir, have_text_model, omg, scratch, text};
+use super::util::{build_dataset, data_dir, have_text_model, omg, scratch, text};
 
 fn train(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
@@ -26,17 +26,7 @@ fn smoke_training_is_deterministic_and_resumes_bit_for_bit() {
     }
     let dir = scratch();
     let ds = dir.path().join("ds");
-    let build = omg(&[
-        "data",
-        "build",
-        "--animal",
-        data.join("dog-mann").to_str().unwrap(),
-        "--human",
-        data.join("human-bandai").to_str().unwrap(),
-        "--out",
-        ds.to_str().unwrap(),
-    ]);
-    assert!(build.status.success(), "{}", text(&build));
+    build_dataset(&data, &ds, 2);
     let config = dir.path().join("smoke.toml");
     std::fs::write(
         &config,

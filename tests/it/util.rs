@@ -31,6 +31,25 @@ pub fn omg_threads(args: &[&str], threads: usize) -> Output {
         .expect("omg runs")
 }
 
+/// Builds the dataset from the real dog and human captures under `shared` (see [`data_dir`])
+/// into `out` with `omg data build` on `threads` worker threads, and asserts it succeeded.
+pub fn build_dataset(shared: &Path, out: &Path, threads: usize) {
+    let run = omg_threads(
+        &[
+            "data",
+            "build",
+            "--animal",
+            shared.join("dog-mann").to_str().unwrap(),
+            "--human",
+            shared.join("human-bandai").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        threads,
+    );
+    assert!(run.status.success(), "{}", text(&run));
+}
+
 /// Stdout and stderr of `out` as one string, for assertion messages.
 pub fn text(out: &Output) -> String {
     format!(
