@@ -204,6 +204,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         if let Some(n) = steps {
             name.push_str(&format!(", {n} steps"));
         }
+        if ck.config.seed != main.config.seed {
+            name.push_str(&format!(", seed {}", ck.config.seed));
+        }
         systems.push(System::Model {
             key: key.clone(),
             name,

@@ -32,6 +32,17 @@ const CLAIMS: [(&str, &str, &str); 4] = [
     ("MM-Dist", "full", "animal-only"),
 ];
 
+/// Systems that are not the full model or a retrained variant of it (an ablation, another
+/// training seed), so stay out of the Table 3 layout.
+const NOT_ABLATIONS: [&str; 6] = [
+    "real",
+    "retrieval",
+    "human-source",
+    "full-clean-feet",
+    "text-only",
+    "animal-only",
+];
+
 /// Everything an evaluation measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
@@ -161,15 +172,16 @@ impl Report {
             .map(|(_, rows)| rows.as_slice())
     }
 
-    /// The paper's Table 3 layout: the full model and its ablations on out-of-distribution
-    /// R@1, MM-Dist and Diversity.
+    /// The paper's Table 3 layout: the full model and its ablations (every retrained variant but
+    /// the animal-only baseline, so other training seeds too) on out-of-distribution R@1,
+    /// MM-Dist and Diversity.
     fn ablations(&self, s: &mut String) {
         let Some(rows) = self.out_of_distribution() else {
             return;
         };
         let picked: Vec<&Row> = rows
             .iter()
-            .filter(|r| ["full", "no-ee", "no-cons", "mlp-head"].contains(&r.key.as_str()))
+            .filter(|r| !NOT_ABLATIONS.contains(&r.key.as_str()))
             .collect();
         if !picked.iter().any(|r| r.key != "full") {
             return;
@@ -313,9 +325,14 @@ mod tests {
         let md = report(vec![
             row("full", (0.2, 0.01), (1.3, 0.01)),
             row("no-ee", (0.1, 0.01), (1.4, 0.01)),
+            row("full-seed8", (0.3, 0.01), (1.2, 0.01)),
+            row("text-only", (0.05, 0.01), (1.5, 0.01)),
         ])
         .markdown();
         assert!(md.contains("| system no-ee | 0.100 ± 0.010 | 1.400 ± 0.010 | 1.400 ± 0.010 |"));
+        let table3 = md.split("Table 3)").nth(1).unwrap();
+        assert!(table3.contains("| system full-seed8 | 0.300"), "{md}");
+        assert!(!table3.contains("system text-only"), "{md}");
         assert!(!md.contains("The same claim"), "{md}");
     }
 }
