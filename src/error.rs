@@ -61,10 +61,18 @@ pub enum Error {
     /// An argument is out of range or unsupported.
     #[error("{0}")]
     Argument(String),
+    /// A tensor operation failed: an internal error, with candle's own message kept.
+    #[error("tensor error: {0}")]
+    Tensor(String),
 }
 
 /// The library's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Converts a candle error into omg's [`Error::Tensor`], keeping candle's message.
+pub(crate) fn ce(e: candle_core::Error) -> Error {
+    Error::Tensor(e.to_string())
+}
 
 impl Error {
     /// An I/O error on `path`.

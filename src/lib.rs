@@ -18,6 +18,7 @@ pub mod generate;
 pub mod io;
 pub mod model;
 pub mod motion;
+pub mod rng;
 pub mod species;
 pub mod text;
 pub mod train;

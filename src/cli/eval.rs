@@ -56,6 +56,28 @@ pub struct EvalArgs {
 
 #[derive(Debug, Subcommand)]
 enum EvalCommand {
+    /// The semantic suite: does each prompt's motion do what it says (kinematic checks)?
+    Semantics {
+        /// The checkpoint (default: the shipped one, built in).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Every fourth case with one seed (CI).
+        #[arg(long)]
+        quick: bool,
+        /// Seeds each case runs with, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+        seeds: Vec<u64>,
+        /// The dataset, to run the checks on real labelled motion too (default: data/omg when
+        /// it exists).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// The text model folder.
+        #[arg(long)]
+        text_model: Option<PathBuf>,
+        /// Folder for semantics.md and semantics.json.
+        #[arg(long, default_value = "reports")]
+        out: PathBuf,
+    },
     /// Train the evaluator on the dataset's training split and measure its retrieval quality.
     TrainEvaluator {
         /// The dataset.
@@ -96,8 +118,100 @@ fn trained_steps(dir: &std::path::Path) -> Option<u64> {
     serde_json::from_slice::<serde_json::Value>(&bytes).ok()?["step"].as_u64()
 }
 
+/// Runs `omg eval semantics`.
+fn semantics(
+    checkpoint: Option<&std::path::Path>,
+    quick: bool,
+    seeds: &[u64],
+    data: Option<&std::path::Path>,
+    text_model: Option<&std::path::Path>,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    use omg::eval::semantics;
+    let start = Instant::now();
+    let ck = Checkpoint::load(checkpoint)?;
+    let model = TextEncoder::load(&encoder::locate(text_model)?)?;
+    let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
+    let mut embed = |t: &[&str]| cached.embed(t);
+    let (cases, seeds) = if quick {
+        (semantics::quick(), &seeds[..1.min(seeds.len())])
+    } else {
+        (semantics::CASES.to_vec(), seeds)
+    };
+    if seeds.is_empty() {
+        bail!("--seeds: expected at least one seed");
+    }
+    let outcomes = semantics::run(&ck, &cases, seeds, &mut embed)?;
+    let default_data = std::path::Path::new("data/omg");
+    let data = data.or_else(|| {
+        default_data
+            .join("index.json")
+            .is_file()
+            .then_some(default_data)
+    });
+    let calibration = match data {
+        Some(d) => {
+            let dataset = store::read(d).with_context(|| format!("dataset {}", d.display()))?;
+            Some(semantics::calibration::calibrate(&dataset)?)
+        }
+        None => None,
+    };
+    let command = std::iter::once("omg".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let heading = format!(
+        "# omg semantic suite\n\n`{command}` — omg {}, checkpoint {} ({}), {:.0} s.",
+        env!("CARGO_PKG_VERSION"),
+        ck.name,
+        &ck.sha256[..12],
+        start.elapsed().as_secs_f64()
+    );
+    std::fs::create_dir_all(out)?;
+    let mut md = semantics::markdown(&outcomes, &heading);
+    if let Some(c) = &calibration {
+        md.push_str("\n## The checks on real motion\n\n");
+        md.push_str(&semantics::calibration::markdown(c));
+    }
+    write_atomic(&out.join("semantics.md"), md.as_bytes())?;
+    let mut json = serde_json::to_vec_pretty(&serde_json::json!({
+        "checkpoint": format!("{} ({})", ck.name, &ck.sha256[..12]),
+        "pass_rate": semantics::pass_rate(&outcomes),
+        "outcomes": outcomes,
+        "calibration": calibration,
+    }))?;
+    json.push(b'\n');
+    write_atomic(&out.join("semantics.json"), &json)?;
+    eprintln!(
+        "{} of {} pass ({:.0} %); wrote {}",
+        outcomes.iter().filter(|o| o.pass).count(),
+        outcomes.len(),
+        100.0 * semantics::pass_rate(&outcomes),
+        out.join("semantics.md").display()
+    );
+    Ok(())
+}
+
 /// Runs `omg eval`.
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
+    if let Some(EvalCommand::Semantics {
+        checkpoint,
+        quick,
+        seeds,
+        data,
+        text_model,
+        out,
+    }) = &args.command
+    {
+        return semantics(
+            checkpoint.as_deref(),
+            *quick,
+            seeds,
+            data.as_deref(),
+            text_model.as_deref(),
+            out,
+        );
+    }
     if let Some(EvalCommand::TrainEvaluator {
         data,
         out,

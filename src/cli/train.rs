@@ -70,8 +70,10 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let dir = omg::text::encoder::locate(args.text_model.as_deref())?;
     let model = omg::text::encoder::TextEncoder::load(&dir)?;
     let mut cached = omg::text::cache::CachedEncoder::new(&model, omg::text::cache::default_dir());
-    let n = train::library::write(&dataset, &net, &mut cached, &args.out)?;
-    println!("human motion library: {n} windows");
+    for domain in ["human", "animal"] {
+        let n = omg::model::library::write(&dataset, &net, domain, &mut cached, &args.out)?;
+        println!("{domain} motion library: {n} windows");
+    }
     Ok(())
 }
 

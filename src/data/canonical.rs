@@ -204,3 +204,52 @@ mod tests {
         assert_eq!(window_ranges(130, spec), vec![(0, 100), (30, 100)]);
     }
 }
+
+/// Per frame (x, z, heading) of a clip's root on `skeleton`: metres, metres, radians about +Y
+/// (0 = facing +Z, a left turn positive), the heading unwrapped. `None` when the skeleton has no
+/// `across` joints to tell which way it faces.
+pub fn track(skeleton: &Skeleton, clip: &Clip) -> Option<Vec<[f32; 3]>> {
+    let across = skeleton.roles()?.across?;
+    let mut pose = Vec::new();
+    let mut out: Vec<[f32; 3]> = Vec::with_capacity(clip.frames());
+    let mut last: Option<f64> = None;
+    for f in 0..clip.frames() {
+        fk::pose_world(skeleton, clip, f, &mut pose);
+        let p: Vec<DVec3> = pose.iter().map(|t| t.translation).collect();
+        let mut h = heading(&p, across);
+        if let Some(prev) = last {
+            h = prev + wrap(h - prev);
+        }
+        last = Some(h);
+        out.push([p[0].x as f32, p[0].z as f32, h as f32]);
+    }
+    Some(out)
+}
+
+/// `a` wrapped into `(−π, π]`.
+fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let mut a = a % t;
+    if a > std::f64::consts::PI {
+        a -= t;
+    } else if a <= -std::f64::consts::PI {
+        a += t;
+    }
+    a
+}
+
+#[cfg(test)]
+mod track_tests {
+    use super::wrap;
+
+    #[test]
+    fn wrap_keeps_angles_in_one_turn() {
+        let tau = std::f64::consts::TAU;
+        for a in [-7.0, -3.2, -1.0, 0.0, 1.0, 3.2, 7.0, 12.0] {
+            let w = wrap(a);
+            assert!(w > -std::f64::consts::PI - 1e-12 && w <= std::f64::consts::PI);
+            let turns = (a - w) / tau;
+            assert!((turns - turns.round()).abs() < 1e-9, "{a} → {w}");
+        }
+    }
+}

@@ -13,11 +13,12 @@ use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{linear, Linear, VarBuilder, VarMap};
 use serde::{Deserialize, Serialize};
 
+use crate::error::ce;
 use crate::error::{Error, Result};
 use crate::model::layers::{padding_bias, positions, Transformer};
+use crate::model::weights::{init_vars, set_weights, sorted_vars};
+use crate::rng::Rng;
 use crate::train::adam::{Adam, AdamConfig};
-use crate::train::batch::Rng;
-use crate::train::{ce, init_vars, set_weights, sorted_vars};
 
 use super::features::DIM;
 

@@ -1,7 +1,7 @@
 //! The text-to-motion metrics of Guo et al. 2022 (as the paper reports them), on evaluator
 //! embeddings: R-precision, FID, MM-Dist, Diversity, MModality; and means with 95 % intervals.
 
-use crate::train::batch::Rng;
+use crate::rng::Rng;
 
 /// Euclidean distance.
 pub fn distance(a: &[f32], b: &[f32]) -> f64 {

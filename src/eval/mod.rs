@@ -6,17 +6,19 @@
 //! - [`protocol`]: in- and out-of-distribution protocols and the systems compared.
 //! - [`sources`]: the motion the baselines and the human-source diagnostic draw on.
 //! - [`report`]: the Markdown and JSON reports.
+//! - [`semantics`]: the semantic suite, kinematic checks that the motion does what the prompt says.
 
 pub mod evaluator;
 pub mod features;
 pub mod metrics;
 pub mod protocol;
 pub mod report;
+pub mod semantics;
 pub mod sources;
 
 use crate::data::store::Dataset;
+use crate::error::ce;
 use crate::error::Result;
-use crate::train::ce;
 
 use evaluator::{Evaluator, EvaluatorConfig, Sample};
 

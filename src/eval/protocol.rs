@@ -15,14 +15,14 @@ use serde::Serialize;
 
 use crate::data::canonical;
 use crate::data::store::Dataset;
+use crate::error::ce;
 use crate::error::Result;
 use crate::generate::checkpoint::Checkpoint;
 use crate::generate::{self, Motion, Request};
 use crate::motion::{Clip, Skeleton};
+use crate::rng::Rng;
 use crate::species::Species;
 use crate::text::prompt;
-use crate::train::batch::Rng;
-use crate::train::ce;
 
 use super::evaluator::Evaluator;
 use super::features::{motion_features, physical, Physical};

@@ -13,14 +13,14 @@ use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
 use crate::model::network::Network;
+use crate::model::weights::{build_network, set_weights};
+use crate::model::ModelConfig;
 use crate::motion::skeleton_file::{self, SkeletonFile};
-use crate::train::config::TrainConfig;
-use crate::train::{build_network, set_weights};
 
 use super::retrieval::Library;
 
 /// The files a checkpoint is read from, in the order they are hashed.
-pub const FILES: [&str; 7] = [
+pub const FILES: [&str; 9] = [
     "config.json",
     "model.safetensors",
     "stats.safetensors",
@@ -28,10 +28,16 @@ pub const FILES: [&str; 7] = [
     "skeletons/animal.toml",
     "human-library.json",
     "human-library.safetensors",
+    "animal-library.json",
+    "animal-library.safetensors",
 ];
 
+/// The last files of [`FILES`] that a checkpoint folder may lack (checkpoints written before the
+/// animal library existed): generation then draws on the human library alone.
+const OPTIONAL: usize = 2;
+
 /// The shipped checkpoint, compiled in.
-const EMBEDDED: [&[u8]; 7] = [
+const EMBEDDED: [&[u8]; 9] = [
     include_bytes!("../../models/default/config.json"),
     include_bytes!("../../models/default/model.safetensors"),
     include_bytes!("../../models/default/stats.safetensors"),
@@ -39,6 +45,8 @@ const EMBEDDED: [&[u8]; 7] = [
     include_bytes!("../../models/default/skeletons/animal.toml"),
     include_bytes!("../../models/default/human-library.json"),
     include_bytes!("../../models/default/human-library.safetensors"),
+    include_bytes!("../../models/default/animal-library.json"),
+    include_bytes!("../../models/default/animal-library.safetensors"),
 ];
 
 /// Feature statistics of one domain: mean and standard deviation per slot, `(J+1) × 6`.
@@ -50,14 +58,23 @@ pub struct Stats {
     pub std: Vec<[f32; 6]>,
 }
 
+/// The part of a checkpoint's `config.json` (a training config) that inference reads.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+pub struct Trained {
+    /// Widths, depths and loss weights of the network.
+    pub model: ModelConfig,
+    /// The training seed.
+    pub seed: u64,
+}
+
 /// A checkpoint loaded for inference.
 pub struct Checkpoint {
     /// `default` for the compiled-in checkpoint, else the folder it was read from.
     pub name: String,
     /// SHA-256 (hex) over the checkpoint's files.
     pub sha256: String,
-    /// The training configuration (model widths among it).
-    pub config: TrainConfig,
+    /// What the checkpoint's training config says about the network.
+    pub config: Trained,
     /// The network with the EMA weights.
     pub net: Network,
     /// The human skeleton the human autoencoder was trained on.
@@ -68,8 +85,11 @@ pub struct Checkpoint {
     pub human_stats: Stats,
     /// Animal feature statistics.
     pub animal_stats: Stats,
-    /// The human motion library.
+    /// The human motion library (E_h latents).
     pub library: Library,
+    /// The animal motion library (E_a latents of the animal training windows; empty for a
+    /// checkpoint folder written before it existed).
+    pub animal_library: Library,
 }
 
 impl Checkpoint {
@@ -89,14 +109,24 @@ impl Checkpoint {
                     return Err(Error::invalid(
                         dir,
                         "not a checkpoint folder (expected model.safetensors, stats.safetensors, \
-                         skeletons/ and human-library.* as `omg train` writes them)",
+                         skeletons/ and human-library.* (and animal-library.*) as `omg train` writes them)",
                     ));
                 }
                 let mut files = Vec::new();
-                for name in FILES {
+                for (i, name) in FILES.iter().enumerate() {
                     let path = dir.join(name);
+                    if i >= FILES.len() - OPTIONAL && !path.exists() {
+                        break;
+                    }
                     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
                     files.push((path, bytes));
+                }
+                if files.len() == FILES.len() - 1 {
+                    let path = dir.join(FILES[FILES.len() - 1]);
+                    return Err(Error::invalid(
+                        &path,
+                        "is missing (the animal library is a pair)",
+                    ));
                 }
                 Checkpoint::from_files(dir.display().to_string(), files)
             }
@@ -111,16 +141,26 @@ impl Checkpoint {
             hash.update(bytes);
         }
         let sha256 = format!("{:x}", hash.finalize());
-        let [config, model, stats, human, animal, lib_json, lib_tensors] =
-            <[(PathBuf, Vec<u8>); 7]>::try_from(files).expect("seven files");
+        let mut files = files.into_iter();
+        let mut next = || files.next().expect("the required files");
+        let [config, model, stats, human, animal, lib_json, lib_tensors] = [(); 7].map(|_| next());
+        let animal_lib = match (files.next(), files.next()) {
+            (Some(json), Some(tensors)) => Some((json, tensors)),
+            _ => None,
+        };
         let text = |(path, bytes): &(PathBuf, Vec<u8>)| -> Result<String> {
             String::from_utf8(bytes.clone()).map_err(|_| Error::invalid(path, "is not UTF-8 text"))
         };
-        let config: TrainConfig = serde_json::from_str(&text(&config)?)
+        let config: Trained = serde_json::from_str(&text(&config)?)
             .map_err(|e| Error::invalid(&config.0, format!("bad config: {e}")))?;
         let human = skeleton_file::parse(&text(&human)?, &human.0)?;
         let animal = skeleton_file::parse(&text(&animal)?, &animal.0)?;
-        let (varmap, net) = build_network(&config, &human.skeleton, &animal.skeleton)?;
+        let (varmap, net) = build_network(
+            &config.model,
+            config.seed,
+            &human.skeleton,
+            &animal.skeleton,
+        )?;
         let weights = tensors(&model)?;
         set_weights(&varmap, &weights, &model.0)?;
         let stats_map = tensors(&stats)?;
@@ -158,6 +198,16 @@ impl Checkpoint {
             &lib_tensors.0,
             config.model.latent_dim,
         )?;
+        let animal_library = match &animal_lib {
+            Some((json, tensors)) => Library::parse(
+                &json.1,
+                &json.0,
+                &tensors.1,
+                &tensors.0,
+                config.model.latent_dim,
+            )?,
+            None => Library::empty(config.model.latent_dim),
+        };
         Ok(Checkpoint {
             name,
             sha256,
@@ -168,6 +218,7 @@ impl Checkpoint {
             human_stats,
             animal_stats,
             library,
+            animal_library,
         })
     }
 }

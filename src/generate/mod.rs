@@ -10,11 +10,13 @@
 //! - [`retrieval`]: ranking the human motion library against a prompt.
 //! - [`human`]: a user's human motion file onto the checkpoint's human skeleton.
 //! - [`post`]: the steps after the network.
+//! - [`root`]: the source's heading put on the animal.
 
 pub mod checkpoint;
 pub mod human;
 pub mod post;
 pub mod retrieval;
+pub mod root;
 
 use std::sync::Arc;
 
@@ -22,14 +24,15 @@ use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::data::canonical;
+use crate::error::ce;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
+use crate::model::features::unpack;
+use crate::model::features::{normalised, offsets_of};
 use crate::motion::{Clip, Skeleton};
+use crate::rng::Rng;
 use crate::species::Species;
 use crate::text::prompt;
-use crate::train::batch::{normalised, offsets_of, Rng};
-use crate::train::ce;
-use crate::train::evaluate::unpack;
 
 use checkpoint::Checkpoint;
 
@@ -100,13 +103,26 @@ pub fn texts(prompt_text: &str, species: &Species, registry: &[Species]) -> Text
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Source {
-    /// A library window.
+    /// A human library window, translated by the animal D_t.
     Library {
         /// Its dataset window id.
         id: String,
         /// Its caption that matched best.
         caption: String,
         /// Cosine similarity of that caption to the prompt's human version.
+        similarity: f32,
+        /// Its place among the matches (0 = best), chosen by the seed.
+        rank: usize,
+        /// First frame used (20 fps).
+        start_frame: usize,
+    },
+    /// An animal training window (real animal motion, decoded on the species).
+    AnimalLibrary {
+        /// Its dataset window id.
+        id: String,
+        /// Its caption that matched best.
+        caption: String,
+        /// Cosine similarity of that caption's human version to the prompt's human version.
         similarity: f32,
         /// Its place among the matches (0 = best), chosen by the seed.
         rank: usize,
@@ -178,6 +194,10 @@ pub fn generate(
     let net = &ck.net;
     let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), &dev).map_err(ce)?;
     let fz = ck.config.model.latent_dim;
+    // The source's root track (x, z, heading per 20 fps frame), and whether its path is the
+    // clip's own (an animal window) rather than another body's (human motion).
+    let mut heading_of = None;
+    let mut own_path = false;
     let (z_a, frames, source) = match &req.motion {
         Motion::TextOnly => {
             let l = want.div_ceil(POOL);
@@ -185,20 +205,44 @@ pub fn generate(
             let reason = "text-only requested".to_string();
             (z, want, Source::TextOnly { reason })
         }
-        Motion::Library => match ck.library.choose(human_text, want, req.seed) {
-            Ok(c) => {
+        Motion::Library => match libraries(ck, human_text, want, req.seed) {
+            Ok((which, c)) => {
+                let (lib, from_animal) = match which {
+                    Which::Human => (&ck.library, false),
+                    Which::Animal => (&ck.animal_library, true),
+                };
                 let (start, l) = (c.start, c.latent_frames);
-                let entry = &ck.library.entries[c.pick.entry];
+                let entry = &lib.entries[c.pick.entry];
                 let latent =
-                    ck.library.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
-                let z_h = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
-                let z = translate(ck, &text, &z_h)?;
-                let source = Source::Library {
-                    id: entry.id.clone(),
-                    caption: c.pick.caption,
-                    similarity: c.pick.similarity,
-                    rank: c.rank,
-                    start_frame: start * POOL,
+                    lib.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
+                let z = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
+                // An animal window's E_a latent is decoded as it is; a human one is translated.
+                heading_of = lib.track(c.pick.entry, start * POOL);
+                own_path = from_animal;
+                let z = if from_animal {
+                    z
+                } else {
+                    translate(ck, &text, &z)?
+                };
+                let (id, caption, similarity, rank) =
+                    (entry.id.clone(), c.pick.caption, c.pick.similarity, c.rank);
+                let start_frame = start * POOL;
+                let source = if from_animal {
+                    Source::AnimalLibrary {
+                        id,
+                        caption,
+                        similarity,
+                        rank,
+                        start_frame,
+                    }
+                } else {
+                    Source::Library {
+                        id,
+                        caption,
+                        similarity,
+                        rank,
+                        start_frame,
+                    }
                 };
                 let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
                 (z, valid.min(want).max(1), source)
@@ -232,10 +276,21 @@ pub fn generate(
             let c = net.human.ae.encode_offsets(&offsets).map_err(ce)?;
             let (z_h, _) = net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
             let z = translate(ck, &text, &z_h)?;
+            heading_of = canonical::track(&ck.human.skeleton, clip);
             (z, frames, Source::File { path: path.clone() })
         }
     };
-    let clip = decode(ck, &skeleton, &z_a, frames)?;
+    let mut clip = decode(ck, &skeleton, &z_a, frames)?;
+    if let Some(track) = heading_of.filter(|t| !t.is_empty()) {
+        clip = if own_path {
+            // The window's path, scaled from the captured animal's size to the species'.
+            let scale = canonical::standing_height(&skeleton)
+                / canonical::standing_height(&ck.animal.skeleton);
+            root::follow_track(&skeleton, &clip, &track, scale)?
+        } else {
+            root::follow_heading(&skeleton, &clip, &track)?
+        };
+    }
     let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     let mut clip = post::ground(&skeleton, &clip);
@@ -251,6 +306,38 @@ pub fn generate(
         source,
         repeats,
     })
+}
+
+/// Which library a generation draws on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Which {
+    /// The human library: its E_h latent is translated by the animal D_t.
+    Human,
+    /// The animal library: its E_a latent is real animal motion, decoded on the species.
+    Animal,
+}
+
+/// The library motion for a prompt whose human version embeds as `query`: the animal library's
+/// choice when its best caption fits at least as well as the human library's (real animal
+/// motion beats translated human motion for what the animal data shows), else the human one.
+/// `Err` carries the best similarity of either when neither fits ([`retrieval::MIN_SIMILARITY`]).
+pub fn libraries(
+    ck: &Checkpoint,
+    query: &[f32],
+    frames: usize,
+    seed: u64,
+) -> std::result::Result<(Which, retrieval::Choice), Option<f32>> {
+    let human = ck.library.choose(query, frames, seed);
+    let animal = ck.animal_library.choose(query, frames, seed);
+    match (human, animal) {
+        (Ok(h), Ok(a)) if a.best >= h.best => Ok((Which::Animal, a)),
+        (Ok(h), _) => Ok((Which::Human, h)),
+        (Err(_), Ok(a)) => Ok((Which::Animal, a)),
+        (Err(h), Err(a)) => Err(match (h, a) {
+            (Some(h), Some(a)) => Some(h.max(a)),
+            (h, a) => h.or(a),
+        }),
+    }
 }
 
 /// Relative size of the seeded noise in a text-only rollout (seed 0 adds none).
@@ -270,9 +357,7 @@ fn rollout(ck: &Checkpoint, text: &Tensor, l: usize, seed: u64) -> Result<Tensor
         let rms = frame.sqr()?.mean_all()?.sqrt()?.to_scalar::<f32>()? as f64;
         let scale = ROLLOUT_NOISE * rms;
         let mut r = rng.borrow_mut();
-        let values: Vec<f32> = (0..width)
-            .map(|_| (gaussian(&mut r) * scale) as f32)
-            .collect();
+        let values: Vec<f32> = (0..width).map(|_| (r.gaussian() * scale) as f32).collect();
         Tensor::from_vec(values, (1, 1, width), &Device::Cpu).map(Some)
     };
     let z = ck
@@ -283,13 +368,6 @@ fn rollout(ck: &Checkpoint, text: &Tensor, l: usize, seed: u64) -> Result<Tensor
         .map_err(ce)?;
     let fz = ck.config.model.latent_dim;
     z.reshape((1, l, 7, fz)).map_err(ce)
-}
-
-/// A standard normal sample (Box–Muller).
-fn gaussian(rng: &mut Rng) -> f64 {
-    let u = ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-    let v = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
 }
 
 /// The animal latent of human latent `z_h` `(1, L, 7, f_z)` under `text` `(1, 384)`.

@@ -1,5 +1,6 @@
-//! Retrieval from the human motion library (paper §3.2, "Inference"): the human motions whose
-//! captions best match a prompt's human version, as E_h latents.
+//! Retrieval from a checkpoint's motion libraries (paper §3.2, "Inference"): the human motions
+//! (E_h latents) or animal training motions (E_a latents) whose captions best match a prompt's
+//! human version.
 
 use std::path::Path;
 
@@ -7,7 +8,7 @@ use candle_core::Device;
 
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
-use crate::train::library::Entry;
+use crate::model::library::Entry;
 
 /// How many of the best matches a seed chooses among.
 pub const TOP_K: usize = 4;
@@ -21,7 +22,7 @@ pub const MIN_SIMILARITY: f32 = 0.55;
 /// Matches further than this below the best are not among the seed's choices.
 pub const CLOSE: f32 = 0.1;
 
-/// The human motion library of a checkpoint.
+/// One motion library of a checkpoint (human or animal).
 pub struct Library {
     /// Windows with their captions.
     pub entries: Vec<Entry>,
@@ -33,6 +34,8 @@ pub struct Library {
     latents: Vec<f32>,
     /// Width of a primal slot of the latent.
     latent_dim: usize,
+    /// Root tracks, `frames × 3` (x, z, heading), row-major; empty in older libraries.
+    tracks: Vec<f32>,
 }
 
 /// One library window ranked against a query.
@@ -57,6 +60,8 @@ pub struct Choice {
     pub start: usize,
     /// Latent frames used.
     pub latent_frames: usize,
+    /// Similarity of the best match (rank 0), to compare libraries by.
+    pub best: f32,
 }
 
 impl Library {
@@ -86,7 +91,7 @@ impl Library {
         let available = self.entries[pick.entry].latent_frames;
         let used = available.min(frames.div_ceil(POOL));
         let start = if seed >= k as u64 {
-            crate::train::batch::Rng(seed).below(available - used + 1)
+            crate::rng::Rng(seed).below(available - used + 1)
         } else {
             0
         };
@@ -95,10 +100,23 @@ impl Library {
             rank,
             start,
             latent_frames: used,
+            best,
         })
     }
 
-    /// A library from the bytes of `human-library.json` and `human-library.safetensors`.
+    /// A library with no entries.
+    pub fn empty(latent_dim: usize) -> Library {
+        Library {
+            entries: Vec::new(),
+            embeddings: Vec::new(),
+            dim: 0,
+            latents: Vec::new(),
+            latent_dim,
+            tracks: Vec::new(),
+        }
+    }
+
+    /// A library from the bytes of `<domain>-library.json` and `<domain>-library.safetensors`.
     pub fn parse(
         json: &[u8],
         json_path: &Path,
@@ -122,6 +140,10 @@ impl Library {
         };
         let (edims, embeddings) = get("embeddings")?;
         let (ldims, latents) = get("latents")?;
+        let (tdims, tracks) = match map.contains_key("tracks") {
+            true => get("tracks")?,
+            false => (vec![0, 3], Vec::new()),
+        };
         if ldims.len() != 3 || ldims[1] != 7 || ldims[2] != latent_dim || edims.len() != 2 {
             return Err(Error::invalid(
                 tensors_path,
@@ -131,7 +153,13 @@ impl Library {
             ));
         }
         for e in &entries {
-            if e.offset + e.latent_frames > ldims[0] || e.rows.iter().any(|&r| r >= edims[0]) {
+            let track_out = e
+                .track
+                .is_some_and(|t| tdims.len() != 2 || t + e.frames > tdims[0]);
+            if e.offset + e.latent_frames > ldims[0]
+                || e.rows.iter().any(|&r| r >= edims[0])
+                || track_out
+            {
                 return Err(Error::invalid(
                     json_path,
                     format!("entry '{}' points outside the library tensors", e.id),
@@ -144,6 +172,7 @@ impl Library {
             dim: edims[1],
             latents,
             latent_dim,
+            tracks,
         })
     }
 
@@ -185,6 +214,15 @@ impl Library {
         e.iter().zip(query).map(|(a, b)| a * b).sum()
     }
 
+    /// The root track of entry `i` from frame `start`, `(x, z, heading)` per frame (see
+    /// [`crate::data::canonical::track`]), if the library has tracks.
+    pub fn track(&self, i: usize, start: usize) -> Option<Vec<[f32; 3]>> {
+        let e = &self.entries[i];
+        let t = e.track.filter(|_| !self.tracks.is_empty())?;
+        let rows = &self.tracks[(t + start.min(e.frames)) * 3..(t + e.frames) * 3];
+        Some(rows.chunks_exact(3).map(|r| [r[0], r[1], r[2]]).collect())
+    }
+
     /// The latent of entry `i`: `latent_frames × 7 × latent_dim` floats.
     pub fn latent(&self, i: usize) -> &[f32] {
         let e = &self.entries[i];
@@ -213,6 +251,7 @@ mod tests {
                 latent_frames,
                 captions: vec![format!("caption {i}")],
                 rows: vec![i],
+                track: None,
             });
             offset += latent_frames;
         }
@@ -222,6 +261,7 @@ mod tests {
             dim: 2,
             latents: vec![0.0; offset * 7],
             latent_dim: 1,
+            tracks: Vec::new(),
         }
     }
 

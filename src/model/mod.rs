@@ -6,12 +6,18 @@
 //! - [`text_decoder`]: D_t, teacher-forced and autoregressive.
 //! - [`kinematics`]: differentiable FK for the end-effector loss.
 //! - [`network`]: the whole model and its training losses (Eq. 1–6).
+//! - [`features`]: clips to normalised network features and back.
+//! - [`weights`]: building the network, seeded initialisation, loading a checkpoint's weights.
+//! - [`library`]: the motion libraries a checkpoint ships (E_h / E_a latents with captions).
 
 pub mod autoencoder;
+pub mod features;
 pub mod kinematics;
 pub mod layers;
+pub mod library;
 pub mod network;
 pub mod text_decoder;
+pub mod weights;
 
 use serde::{Deserialize, Serialize};
 

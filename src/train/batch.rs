@@ -5,31 +5,12 @@
 use candle_core::{Device, Result, Tensor};
 
 use crate::data::canonical;
-use crate::data::features::pack_frame;
 use crate::data::store::Dataset;
 use crate::error::{Error, Result as OmgResult};
+use crate::model::features::{normalised, offsets_of};
 use crate::model::network::{DomainBatch, Kinematic};
 use crate::motion::Skeleton;
-
-/// A small deterministic generator (SplitMix64).
-#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct Rng(pub u64);
-
-impl Rng {
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// A number in `0..n`.
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n.max(1) as u64) as usize
-    }
-}
+use crate::rng::Rng;
 
 /// One domain's training windows.
 pub struct Windows {
@@ -86,30 +67,6 @@ pub fn windows(
         slots,
         offsets: offsets_of(skeleton),
     })
-}
-
-/// The model features of every frame of `clip`, normalised: `frames × (J+1) × 6` floats.
-pub fn normalised(clip: &crate::motion::Clip, mean: &[[f32; 6]], std: &[[f32; 6]]) -> Vec<f32> {
-    let mut f = Vec::with_capacity(clip.frames() * mean.len() * 6);
-    for frame in 0..clip.frames() {
-        for (s, slot) in pack_frame(clip, frame).iter().enumerate() {
-            for (i, v) in slot.iter().enumerate() {
-                f.push(((v - mean[s][i] as f64) / std[s][i] as f64) as f32);
-            }
-        }
-    }
-    f
-}
-
-/// Offsets of every joint `(J+1) × 3` with the root joint and root slot zero.
-pub fn offsets_of(skeleton: &Skeleton) -> Vec<f32> {
-    let mut out = vec![0f32; (skeleton.len() + 1) * 3];
-    for (j, joint) in skeleton.joints().iter().enumerate().skip(1) {
-        for i in 0..3 {
-            out[j * 3 + i] = joint.offset[i] as f32;
-        }
-    }
-    out
 }
 
 /// Picks `n` windows, takes a random span of at most `crop` frames of each, pads them to the

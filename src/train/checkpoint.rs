@@ -10,14 +10,14 @@ use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::data::store::Dataset;
-use crate::error::{Error, Result};
+use crate::error::{ce, Error, Result};
 use crate::io::atomic::write_atomic;
 use crate::motion::skeleton_file;
+use crate::rng::Rng;
 
 use super::adam::Adam;
-use super::batch::Rng;
 use super::config::TrainConfig;
-use super::{ce, LogLine};
+use super::LogLine;
 
 #[derive(Serialize, Deserialize)]
 struct State {

@@ -4,24 +4,23 @@
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
-use glam::DVec3;
 
 use crate::data::canonical;
-use crate::data::features::root_track;
 use crate::data::store::Dataset;
-use crate::error::{Error, Result};
+use crate::error::{ce, Error, Result};
 use crate::model::network::Network;
-use crate::motion::rotation::sixd_to_quat;
-use crate::motion::{fk, Clip};
+use crate::motion::fk;
 
-use super::batch::{normalised, offsets_of};
+use crate::model::features::{normalised, offsets_of, unpack};
+use crate::model::weights::{build_network, set_weights};
+
 use super::config::TrainConfig;
-use super::{build_network, ce, set_weights};
 
 /// The network of `cfg` with the weights of `dir/model.safetensors` (the EMA weights).
 pub fn load_network(cfg: &TrainConfig, dataset: &Dataset, dir: &Path) -> Result<Network> {
     let (varmap, net) = build_network(
-        cfg,
+        &cfg.model,
+        cfg.seed,
         &dataset.domains["human"].skeleton.skeleton,
         &dataset.domains["animal"].skeleton.skeleton,
     )?;
@@ -84,29 +83,4 @@ pub fn reconstruction_cm(
     }
     let c = count.max(1) as f64;
     Ok((100.0 * total / c, 100.0 * relative / c))
-}
-
-/// A clip from denormalised model features `[frame][slot][6]`.
-pub fn unpack(frames: &[Vec<Vec<f32>>], mean: &[[f32; 6]], std: &[[f32; 6]]) -> Result<Clip> {
-    let slots = mean.len();
-    let (mut rot, mut root) = (Vec::new(), Vec::new());
-    for f in frames {
-        let v = |s: usize, i: usize| f[s][i] as f64 * std[s][i] as f64 + mean[s][i] as f64;
-        for s in 0..slots - 1 {
-            rot.push(sixd_to_quat([
-                v(s, 0),
-                v(s, 1),
-                v(s, 2),
-                v(s, 3),
-                v(s, 4),
-                v(s, 5),
-            ]));
-        }
-        root.push(DVec3::new(
-            v(slots - 1, 0),
-            v(slots - 1, 1),
-            v(slots - 1, 2),
-        ));
-    }
-    Clip::new(canonical::FPS, slots - 1, root_track(&root), rot)
 }

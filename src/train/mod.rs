@@ -9,7 +9,6 @@ pub mod batch;
 pub mod checkpoint;
 pub mod config;
 pub mod evaluate;
-pub mod library;
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -17,26 +16,22 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use candle_core::{DType, Device, Tensor, Var};
-use candle_nn::{VarBuilder, VarMap};
+use candle_core::{Device, Tensor};
 
 use crate::data::store::{self, Dataset};
-use crate::error::{Error, Result};
-use crate::model::network::{Batch, Network, Terms};
-use crate::motion::Skeleton;
+use crate::error::{ce, Error, Result};
+use crate::model::features::offsets_of;
+use crate::model::network::{Batch, Terms};
+use crate::model::weights::{build_network, sorted_vars};
+use crate::rng::Rng;
 use crate::species;
 use crate::text::cache::{self as text_cache, CachedEncoder};
 use crate::text::encoder::{self, TextEncoder};
 use crate::text::prompt;
 
 use adam::{Adam, AdamConfig};
-use batch::{kinematic, offsets_of, sample, windows, Rng, Windows};
+use batch::{kinematic, sample, windows, Windows};
 use config::TrainConfig;
-
-/// Converts a candle error into omg's.
-pub(crate) fn ce(e: candle_core::Error) -> Error {
-    Error::Argument(format!("tensor error: {e}"))
-}
 
 /// Everything a run holds in memory besides the weights.
 pub struct Prepared {
@@ -126,79 +121,6 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
     })
 }
 
-/// The network for `human` and `animal` skeletons on a fresh variable map, initialised from
-/// `cfg.seed`: weight matrices uniform in ±1/√fan_in, biases zero, norm scales one.
-pub fn build_network(
-    cfg: &TrainConfig,
-    human: &Skeleton,
-    animal: &Skeleton,
-) -> Result<(VarMap, Network)> {
-    let varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let shape = |s: &Skeleton| -> Result<(usize, [usize; 7])> {
-        let roles = s.roles().ok_or_else(|| Error::Skeleton {
-            skeleton: s.name().to_string(),
-            message: "training needs primal joints".into(),
-        })?;
-        Ok((s.len(), roles.primal.map(|j| j.0)))
-    };
-    let net = Network::new(&cfg.model, shape(human)?, shape(animal)?, vb).map_err(ce)?;
-    init_vars(&varmap, cfg.seed)?;
-    Ok((varmap, net))
-}
-
-/// Seeded initialisation of every variable of `varmap`: weight matrices uniform in ±1/√fan_in,
-/// biases zero, other vectors (norm scales) one.
-pub fn init_vars(varmap: &VarMap, seed: u64) -> Result<()> {
-    let mut rng = Rng(seed);
-    for (name, var) in sorted_vars(varmap) {
-        let dims = var.dims().to_vec();
-        let n: usize = dims.iter().product();
-        let values: Vec<f32> = if name.ends_with("bias") {
-            vec![0.0; n]
-        } else if dims.len() == 1 {
-            vec![1.0; n]
-        } else {
-            let bound = 1.0 / (dims[dims.len() - 1] as f64).sqrt();
-            (0..n)
-                .map(|_| ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * bound)
-                .map(|v| v as f32)
-                .collect()
-        };
-        var.set(&Tensor::from_vec(values, dims, &Device::Cpu).map_err(ce)?)
-            .map_err(ce)?;
-    }
-    Ok(())
-}
-
-/// Sets every variable of `varmap` from `weights` (a checkpoint's `model.safetensors`, read
-/// from `origin`).
-pub fn set_weights(
-    varmap: &VarMap,
-    weights: &HashMap<String, Tensor>,
-    origin: &Path,
-) -> Result<()> {
-    for (name, var) in sorted_vars(varmap) {
-        let w = weights.get(&name).ok_or_else(|| {
-            Error::invalid(
-                origin,
-                format!("no tensor '{name}' (a checkpoint of another config?)"),
-            )
-        })?;
-        var.set(w)
-            .map_err(|e| Error::invalid(origin, format!("tensor '{name}' does not fit: {e}")))?;
-    }
-    Ok(())
-}
-
-/// Variables by name, sorted.
-pub fn sorted_vars(varmap: &VarMap) -> Vec<(String, Var)> {
-    let data = varmap.data().lock().expect("var map lock");
-    let mut v: Vec<(String, Var)> = data.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-    v.sort_by(|a, b| a.0.cmp(&b.0));
-    v
-}
-
 /// One logged step.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct LogLine {
@@ -274,7 +196,8 @@ pub fn run(
 ) -> Result<Summary> {
     let prepared = prepare(cfg, text_model)?;
     let (varmap, net) = build_network(
-        cfg,
+        &cfg.model,
+        cfg.seed,
         &prepared.dataset.domains["human"].skeleton.skeleton,
         &prepared.dataset.domains["animal"].skeleton.skeleton,
     )?;

@@ -1,0 +1,78 @@
+//! Root motion from the source: the heading of the human motion a generation translates, put on
+//! the animal, so "turns left while walking" turns left.
+//!
+//! The network transfers limb motion but barely any heading (a human's 100° turn came out as
+//! −10°), because the root slot holds world-frame steps that differ in scale and meaning between
+//! the domains. The source's heading change per frame is applied to the animal as a yaw about its
+//! root, and its own steps are turned with it, so its gait keeps its speed and the feet still
+//! match the body's travel.
+
+use glam::{DQuat, DVec3};
+
+use crate::data::canonical::track;
+use crate::error::Result;
+use crate::motion::{Clip, Skeleton};
+
+/// `clip` (on `skeleton`) turned frame by frame so that its heading changes as `source`'s does
+/// (a [`track`]; frame `f` of the clip follows row `f`, the last row holding past its end): the
+/// root rotation gains a yaw of (source change − own change) since frame 0, and each root step
+/// is turned by that frame's yaw. Heights, limbs and the clip's speed are kept.
+pub fn follow_heading(skeleton: &Skeleton, clip: &Clip, source: &[[f32; 3]]) -> Result<Clip> {
+    follow(skeleton, clip, source, None)
+}
+
+/// [`follow_heading`], and the root's horizontal path replaced by `source`'s, scaled by `scale`
+/// and turned to start along the clip's own first heading: for a source that is the same motion
+/// the clip was decoded from (an animal library window), so its real path comes back with it
+/// ("stands still" stands, "runs" keeps its speed).
+pub fn follow_track(
+    skeleton: &Skeleton,
+    clip: &Clip,
+    source: &[[f32; 3]],
+    scale: f64,
+) -> Result<Clip> {
+    follow(skeleton, clip, source, Some(scale))
+}
+
+fn follow(
+    skeleton: &Skeleton,
+    clip: &Clip,
+    source: &[[f32; 3]],
+    path_scale: Option<f64>,
+) -> Result<Clip> {
+    let (Some(own), Some(first)) = (track(skeleton, clip), source.first()) else {
+        return Ok(clip.clone());
+    };
+    let frames = clip.frames();
+    let joints = clip.joint_count();
+    let s0 = first[2] as f64;
+    let a0 = own.first().map_or(0.0, |r| r[2] as f64);
+    let yaw: Vec<f64> = (0..frames)
+        .map(|f| {
+            let s = source[f.min(source.len() - 1)][2] as f64 - s0;
+            s - (own[f][2] as f64 - a0)
+        })
+        .collect();
+    let root = clip.root_translation();
+    let mut rotations = clip.rotations().to_vec();
+    let mut positions = Vec::with_capacity(frames);
+    let start = DVec3::new(root[0].x, 0.0, root[0].z);
+    let mut at = start;
+    // The source's path turned from its first heading onto the clip's.
+    let turn = DQuat::from_rotation_y(a0 - s0);
+    let xz = |r: &[f32; 3]| DVec3::new(r[0] as f64, 0.0, r[1] as f64);
+    for f in 0..frames {
+        let q = DQuat::from_rotation_y(yaw[f]);
+        rotations[f * joints] = (q * rotations[f * joints]).normalize();
+        if let Some(k) = path_scale {
+            let r = &source[f.min(source.len() - 1)];
+            at = start + turn * (xz(r) - xz(first)) * k;
+        }
+        positions.push(DVec3::new(at.x, root[f].y, at.z));
+        if path_scale.is_none() && f + 1 < frames {
+            let step = root[f + 1] - root[f];
+            at += q * DVec3::new(step.x, 0.0, step.z);
+        }
+    }
+    Clip::new(clip.fps(), joints, positions, rotations)
+}

@@ -1,0 +1,166 @@
+//! The motion libraries shipped with a checkpoint, so generation can retrieve the motions whose
+//! captions best match a prompt and feed their latents to the animal D_t:
+//! - the human library: every human window of the dataset (all splits), encoded by E_h;
+//! - the animal library: the animal *training* windows, encoded by E_a (test windows stay out, so
+//!   the in-distribution evaluation never retrieves the motion it is scored against).
+//!
+//! Animal captions are embedded in their human version (subject → "person"), the same query
+//! generation ranks the human library with, so the two libraries' similarities compare.
+//!
+//! Files per domain `d`: `d-library.safetensors` (`latents` f32 `[latent frames, 7, f_z]`,
+//! `embeddings` f32 `[captions, 384]`, `tracks` f32 `[frames, 3]`: each frame's root x, z and
+//! unwrapped heading, see [`canonical::track`]) and `d-library.json` (per window: id, frames, first latent
+//! frame, latent frames, captions and their embedding rows).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::canonical;
+use crate::data::store::Dataset;
+use crate::error::{ce, Error, Result};
+use crate::io::atomic::write_atomic;
+use crate::text::cache::CachedEncoder;
+
+use candle_core::{Device, Tensor};
+
+use super::autoencoder::POOL;
+use super::features::{normalised, offsets_of};
+use super::network::Network;
+
+/// One library entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Entry {
+    /// The dataset window id.
+    pub id: String,
+    /// Frames of the window (20 fps).
+    pub frames: usize,
+    /// First latent frame in `latents`.
+    pub offset: usize,
+    /// Latent frames (`frames / 4`, rounded up).
+    pub latent_frames: usize,
+    /// Captions.
+    pub captions: Vec<String>,
+    /// Rows of the captions in `embeddings`.
+    pub rows: Vec<usize>,
+    /// First row of the window's root track in `tracks` (`frames` rows); `None` in libraries
+    /// written before tracks existed.
+    #[serde(default)]
+    pub track: Option<usize>,
+}
+
+/// The splits each domain's library holds.
+pub fn splits(domain: &str) -> &'static [&'static str] {
+    if domain == "human" {
+        &["train", "test"]
+    } else {
+        &["train"]
+    }
+}
+
+/// Writes the library of `dataset`'s `domain` windows (the [`splits`] of that domain), encoded
+/// by `net`'s encoder of that domain, into `dir` as `<domain>-library.*`; returns its windows.
+pub fn write(
+    dataset: &Dataset,
+    net: &Network,
+    domain: &str,
+    encoder: &mut CachedEncoder,
+    dir: &Path,
+) -> Result<usize> {
+    let index = dataset.index.domains.get(domain).ok_or_else(|| {
+        Error::Argument(format!(
+            "the dataset has no '{domain}' domain (rebuild it with `omg data build`)"
+        ))
+    })?;
+    let data = &dataset.domains[domain];
+    let ae = if domain == "human" {
+        &net.human.ae
+    } else {
+        &net.animal.ae
+    };
+    let skeleton = &data.skeleton.skeleton;
+    let slots = skeleton.len() + 1;
+    let dev = Device::Cpu;
+    let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), &dev).map_err(ce)?;
+    let c = ae.encode_offsets(&offsets).map_err(ce)?;
+    let fz = net.cfg.latent_dim;
+    let (mut texts, mut entries, mut latents) =
+        (Vec::<String>::new(), Vec::new(), Vec::<f32>::new());
+    let mut tracks: Vec<f32> = Vec::new();
+    for split in splits(domain) {
+        for w in index
+            .windows
+            .iter()
+            .filter(|w| index.clips[w.clip].split == *split)
+        {
+            let clip = canonical::window(skeleton, &data.clips[w.clip], w.start, w.len)?;
+            let t = w.len.div_ceil(POOL) * POOL;
+            let mut x = normalised(&clip, &data.mean, &data.std);
+            x.resize(t * slots * 6, 0.0);
+            let mut mask = vec![0f32; t];
+            mask[..w.len].iter_mut().for_each(|m| *m = 1.0);
+            let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
+            let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
+            let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;
+            let z: Vec<f32> = z.flatten_all().and_then(|z| z.to_vec1()).map_err(ce)?;
+            let rows: Vec<usize> = (texts.len()..texts.len() + w.captions.len()).collect();
+            let track = tracks.len() / 3;
+            let rows3 = canonical::track(skeleton, &clip).unwrap_or_else(|| vec![[0.0; 3]; w.len]);
+            tracks.extend(rows3.iter().flatten());
+            texts.extend(w.captions.iter().cloned());
+            entries.push(Entry {
+                id: w.id.clone(),
+                frames: w.len,
+                offset: latents.len() / (7 * fz),
+                latent_frames: t / POOL,
+                captions: w.captions.clone(),
+                rows,
+                track: Some(track),
+            });
+            latents.extend(z);
+        }
+    }
+    // Animal captions are embedded in their human version ("a pup sits down" → "a person sits
+    // down"), the form generation queries both libraries with, so their similarities compare.
+    if domain != "human" {
+        let registry = crate::species::builtin()?;
+        for t in &mut texts {
+            *t = crate::text::prompt::to_human(t, "person", &registry);
+        }
+    }
+    let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
+    let vectors = encoder.embed(&refs)?;
+    let frames = latents.len() / (7 * fz);
+    let emb: Vec<u8> = vectors
+        .iter()
+        .flatten()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let feat: Vec<u8> = latents.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let track_bytes: Vec<u8> = tracks.iter().flat_map(|v| v.to_le_bytes()).collect();
+    fn view(shape: Vec<usize>, data: &[u8]) -> safetensors::tensor::TensorView<'_> {
+        safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape, data)
+            .expect("shape matches")
+    }
+    let bytes = safetensors::serialize(
+        vec![
+            (
+                "embeddings".to_string(),
+                view(vec![texts.len(), vectors.first().map_or(0, Vec::len)], &emb),
+            ),
+            ("latents".to_string(), view(vec![frames, 7, fz], &feat)),
+            (
+                "tracks".to_string(),
+                view(vec![tracks.len() / 3, 3], &track_bytes),
+            ),
+        ],
+        None,
+    )
+    .map_err(|e| Error::Argument(format!("cannot serialise the library: {e}")))?;
+    write_atomic(&dir.join(format!("{domain}-library.safetensors")), &bytes)?;
+    write_atomic(
+        &dir.join(format!("{domain}-library.json")),
+        &serde_json::to_vec_pretty(&entries).expect("entries"),
+    )?;
+    Ok(entries.len())
+}
