@@ -44,10 +44,15 @@ mod tests {
         let (mut a, mut b) = (Rng(3), Rng(3));
         for _ in 0..100 {
             assert_eq!(a.next_u64(), b.next_u64());
-            assert!(a.below(7) < 7);
+            let n = a.below(7);
+            assert!(n < 7);
+            assert_eq!(n, b.below(7));
             let u = a.unit();
             assert!((0.0..1.0).contains(&u));
-            assert!(a.gaussian().is_finite());
+            assert_eq!(u, b.unit());
+            let g = a.gaussian();
+            assert!(g.is_finite());
+            assert_eq!(g, b.gaussian());
         }
         assert_eq!(Rng(1).below(0), 0);
         assert_ne!(Rng(1).next_u64(), Rng(2).next_u64());

@@ -76,3 +76,66 @@ fn follow(
     }
     Clip::new(clip.fps(), joints, positions, rotations)
 }
+
+#[cfg(test)]
+mod tests {
+    use glam::{DQuat, DVec3};
+
+    use super::*;
+    use crate::data::canonical::track;
+    use crate::species;
+
+    /// The dog walking straight along +Z at 0.5 m/s for 3 s at 20 fps.
+    fn straight() -> (Skeleton, Clip) {
+        let skeleton = species::find("dog").unwrap().skeleton().unwrap();
+        let y = skeleton.joints()[0].offset.y;
+        let n = skeleton.len();
+        let root = (0..60)
+            .map(|f| DVec3::new(0.0, y, 0.025 * f as f64))
+            .collect();
+        let clip = Clip::new(20.0, n, root, vec![DQuat::IDENTITY; 60 * n]).unwrap();
+        (skeleton, clip)
+    }
+
+    /// A source track turning left by `turn` radians over 60 frames along a quarter circle.
+    fn turning(turn: f64) -> Vec<[f32; 3]> {
+        (0..60)
+            .map(|f| {
+                let a = turn * f as f64 / 59.0;
+                [(1.0 - a.cos()) as f32, a.sin() as f32, a as f32]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_clip_turns_as_the_source_does_at_its_own_speed() {
+        let (skeleton, clip) = straight();
+        let turned = follow_heading(&skeleton, &clip, &turning(1.5)).unwrap();
+        let t = track(&skeleton, &turned).unwrap();
+        let change = (t[59][2] - t[0][2]) as f64;
+        assert!((change - 1.5).abs() < 1e-3, "heading change {change}");
+        // Same path length (its own speed), now bending to the left (+X when facing +Z).
+        let len = |c: &Clip| {
+            let r = c.root_translation();
+            r.windows(2).map(|w| (w[1] - w[0]).length()).sum::<f64>()
+        };
+        assert!((len(&turned) - len(&clip)).abs() < 1e-9);
+        assert!(turned.root_translation()[59].x > 0.3);
+    }
+
+    #[test]
+    fn an_animal_source_gives_back_its_path_scaled() {
+        let (skeleton, clip) = straight();
+        let source = turning(1.0);
+        let out = follow_track(&skeleton, &clip, &source, 0.5).unwrap();
+        let r = out.root_translation();
+        // Turned from the source's first heading (0) onto the clip's own.
+        let a0 = track(&skeleton, &clip).unwrap()[0][2] as f64;
+        let want = DQuat::from_rotation_y(a0)
+            * DVec3::new(source[59][0] as f64, 0.0, source[59][1] as f64)
+            * 0.5;
+        let got = DVec3::new(r[59].x, 0.0, r[59].z);
+        assert!((got - want).length() < 1e-5, "{got} vs {want}");
+        assert_eq!(r[30].y, clip.root_translation()[30].y);
+    }
+}

@@ -57,6 +57,10 @@ pub struct ModelConfig {
     pub lambda_clip_swap: f64,
     /// λ5: end-effector velocities, human vs translated animal, normalised by body height.
     pub lambda_ee: f64,
+    /// λ5′: end-effector displacements from their mean pose (root-relative, ÷ body height),
+    /// human vs translated animal (0 = off, as in the paper).
+    #[serde(default)]
+    pub lambda_ee_pos: f64,
     /// Train the animal autoencoder, head and D_t only: no human data, no transfer (the
     /// "animal-only" baseline of the evaluation).
     #[serde(default)]
@@ -83,6 +87,7 @@ impl ModelConfig {
             lambda_cons: 0.1,
             lambda_clip_swap: 1.0,
             lambda_ee: 100.0,
+            lambda_ee_pos: 0.0,
             animal_only: false,
         }
     }

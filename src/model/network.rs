@@ -173,6 +173,8 @@ pub struct Terms {
     pub clip_swap: f32,
     /// End-effector velocities, human vs translated animal.
     pub ee: f32,
+    /// End-effector displacements from their mean pose, human vs translated animal.
+    pub ee_pos: f32,
     /// The weighted sum.
     pub total: f32,
 }
@@ -198,8 +200,9 @@ pub fn cosine_loss(a: &Tensor, b: &Tensor) -> Result<Tensor> {
     (1.0 - (dot / (na * nb)?)?)?.mean_all()
 }
 
-/// End-effector velocities per frame, divided by body height: `(batch, frames − 1, E, 3)`.
-fn ee_velocity(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
+/// End-effector positions `(batch, frames, E, 3)` of normalised features `x` (heights real, the
+/// root horizontally at the origin), and the root's horizontal steps `(batch, frames − 1, 1, 3)`.
+fn ee_positions(x: &Tensor, k: &Kinematic) -> Result<(Tensor, Tensor)> {
     let (b, t, s, f) = x.dims4()?;
     let denorm = x.broadcast_mul(&k.std)?.broadcast_add(&k.mean)?;
     let pos = kinematics::positions(&denorm.reshape((b * t, s, f))?, &k.parents, &k.offsets)?;
@@ -207,7 +210,6 @@ fn ee_velocity(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
     let ee = pos
         .index_select(&k.end_effectors, 1)?
         .reshape((b, t, e, 3))?;
-    let local = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
     // The root's horizontal step of each frame, from the root slot (its height is already in
     // the positions).
     let root = denorm
@@ -215,8 +217,27 @@ fn ee_velocity(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
         .narrow(3, 0, 3)?
         .narrow(1, 0, t - 1)?;
     let keep = Tensor::from_vec(vec![1f32, 0.0, 1.0], (1, 1, 1, 3), x.device())?;
-    let step = root.broadcast_mul(&keep)?;
-    local.broadcast_add(&step)? / k.height
+    Ok((ee, root.broadcast_mul(&keep)?))
+}
+
+/// End-effector velocities per frame, divided by body height: `(batch, frames − 1, E, 3)`.
+fn ee_velocity(ee: &Tensor, step: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let t = ee.dim(1)?;
+    let local = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
+    local.broadcast_add(step)? / k.height
+}
+
+/// End-effector positions relative to the root, minus their mean over the valid frames of
+/// `mask` `(batch, frames)`, divided by body height: `(batch, frames, E, 3)`. A raised paw or a
+/// lowered head shows here even when it holds still (its velocity is zero).
+fn ee_displacement(ee: &Tensor, mask: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let m = mask.unsqueeze(2)?.unsqueeze(3)?;
+    let count = m.sum_keepdim(1)?.clamp(1.0, f64::MAX)?;
+    let mean = ee
+        .broadcast_mul(&m)?
+        .sum_keepdim(1)?
+        .broadcast_div(&count)?;
+    ee.broadcast_sub(&mean)? / k.height
 }
 
 impl Network {
@@ -250,17 +271,27 @@ impl Network {
         let (z_back, _) = a.ae.encode(&fake, &cs, &batch.human.mask)?;
         let cons = masked_mse(&z_back, &zh, &lmh)?;
         let clip_swap = cosine_loss(&a.head.forward(&zh, &lmh)?, &batch.swapped_text)?;
-        let vh = ee_velocity(&batch.human.x, &batch.human_fk)?.detach();
-        let va = ee_velocity(&fake, &batch.species_fk)?;
-        let t = batch.human.mask.dim(1)?;
-        let vmask =
-            (batch.human.mask.narrow(1, 1, t - 1)? * batch.human.mask.narrow(1, 0, t - 1)?)?;
+        let (eh, sh) = ee_positions(&batch.human.x, &batch.human_fk)?;
+        let (ea, sa) = ee_positions(&fake, &batch.species_fk)?;
+        let vh = ee_velocity(&eh, &sh, &batch.human_fk)?.detach();
+        let va = ee_velocity(&ea, &sa, &batch.species_fk)?;
+        let mask = &batch.human.mask;
+        let t = mask.dim(1)?;
+        let vmask = (mask.narrow(1, 1, t - 1)? * mask.narrow(1, 0, t - 1)?)?;
         let ee = masked_mse(&va, &vh, &vmask)?;
+        let ee_pos = if cfg.lambda_ee_pos > 0.0 {
+            let dh = ee_displacement(&eh, mask, &batch.human_fk)?.detach();
+            let da = ee_displacement(&ea, mask, &batch.species_fk)?;
+            masked_mse(&da, &dh, mask)?
+        } else {
+            Tensor::zeros((), ee.dtype(), ee.device())?
+        };
+        terms.ee_pos = ee_pos.to_scalar()?;
         terms.cons = cons.to_scalar()?;
         terms.clip_swap = clip_swap.to_scalar()?;
         terms.ee = ee.to_scalar()?;
         let cross = (((cons * cfg.lambda_cons)? + (clip_swap * cfg.lambda_clip_swap)?)?
-            + (ee * cfg.lambda_ee)?)?;
+            + ((ee * cfg.lambda_ee)? + (ee_pos * cfg.lambda_ee_pos)?)?)?;
         let total = if cfg.animal_only {
             la
         } else {

@@ -13,6 +13,7 @@ mod prompt;
 mod properties;
 mod real_data;
 mod roundtrip;
+mod semantics;
 mod text;
 mod train;
 pub mod util;

@@ -339,3 +339,83 @@ pub fn judge(expect: Expect, m: &Measures, walk_speed: Option<f64>) -> (bool, St
         ),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use glam::{DQuat, DVec3};
+
+    use super::*;
+    use crate::species;
+
+    /// The dog standing for 4 s at 30 fps, its root moved by `path` and turned by `yaw` (radians
+    /// about +Y) as functions of the time in seconds, its height scaled by `lower`.
+    fn dog_clip(
+        path: impl Fn(f64) -> DVec3,
+        yaw: impl Fn(f64) -> f64,
+        lower: impl Fn(f64) -> f64,
+    ) -> (Skeleton, Clip) {
+        let skeleton = species::find("dog").unwrap().skeleton().unwrap();
+        let rest = skeleton.joints()[0].offset;
+        let (fps, frames, n) = (30.0, 120, skeleton.len());
+        let mut root = Vec::new();
+        let mut rotations = vec![DQuat::IDENTITY; frames * n];
+        for f in 0..frames {
+            let t = f as f64 / fps;
+            root.push(DVec3::new(0.0, rest.y * lower(t), 0.0) + path(t));
+            rotations[f * n] = DQuat::from_rotation_y(yaw(t));
+        }
+        let clip = Clip::new(fps, n, root, rotations).unwrap();
+        (skeleton, clip)
+    }
+
+    fn passes(expect: Expect, (skeleton, clip): &(Skeleton, Clip)) -> bool {
+        judge(expect, &measure(skeleton, clip), Some(0.5)).0
+    }
+
+    #[test]
+    fn a_standing_dog_stands_still_and_does_not_walk_turn_or_sit() {
+        let still = dog_clip(|_| DVec3::ZERO, |_| 0.0, |_| 1.0);
+        assert!(passes(Expect::StandStill, &still));
+        for e in [
+            Expect::Walk,
+            Expect::Turn(Side::Left),
+            Expect::Sit,
+            Expect::LieDown,
+            Expect::Jump,
+            Expect::RearUp,
+            Expect::RaisePaw(Side::Right),
+            Expect::LowerHead,
+        ] {
+            assert!(!passes(e, &still), "{e:?}");
+        }
+    }
+
+    #[test]
+    fn walking_forward_backwards_and_sideways_are_told_apart() {
+        let forward = dog_clip(|t| DVec3::new(0.0, 0.0, 0.8 * t), |_| 0.0, |_| 1.0);
+        assert!(passes(Expect::Walk, &forward));
+        assert!(passes(Expect::Run, &forward), "0.8 m/s ≥ 1.3 × 0.5");
+        assert!(!passes(Expect::StandStill, &forward));
+        assert!(!passes(Expect::Backwards, &forward));
+        let back = dog_clip(|t| DVec3::new(0.0, 0.0, -0.4 * t), |_| 0.0, |_| 1.0);
+        assert!(passes(Expect::Backwards, &back));
+        assert!(!passes(Expect::Walk, &back));
+        // Facing +Z, the dog's left is +X.
+        let left = dog_clip(|t| DVec3::new(0.4 * t, 0.0, 0.0), |_| 0.0, |_| 1.0);
+        assert!(passes(Expect::Sideways(Side::Left), &left));
+        assert!(!passes(Expect::Sideways(Side::Right), &left));
+    }
+
+    #[test]
+    fn a_left_turn_is_left_and_lowering_is_lying() {
+        let turn = dog_clip(|_| DVec3::ZERO, |t| t / 4.0 * 1.6, |_| 1.0);
+        let m = measure(&turn.0, &turn.1);
+        assert!(m.turn_deg > 60.0, "{m:?}");
+        assert!(passes(Expect::Turn(Side::Left), &turn));
+        assert!(!passes(Expect::Turn(Side::Right), &turn));
+        let down = dog_clip(|_| DVec3::ZERO, |_| 0.0, |t| 1.0 - 0.6 * (t / 4.0));
+        assert!(passes(Expect::LieDown, &down));
+        assert!(passes(Expect::LowerHead, &down));
+        assert!(!passes(Expect::Sit, &down), "the head went down too");
+    }
+}
