@@ -12,3 +12,4 @@ pub mod rig;
 pub mod source;
 pub mod split;
 pub mod store;
+pub mod tracks;

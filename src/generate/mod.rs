@@ -11,9 +11,11 @@
 //! - [`human`]: a user's human motion file onto the checkpoint's human skeleton.
 //! - [`post`]: the steps after the network.
 //! - [`root`]: the source's heading put on the animal.
+//! - [`limbs`]: the source's raised hand or foot put on the matching paw.
 
 pub mod checkpoint;
 pub mod human;
+pub mod limbs;
 pub mod post;
 pub mod retrieval;
 pub mod root;
@@ -23,7 +25,7 @@ use std::sync::Arc;
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use crate::data::canonical;
+use crate::data::{canonical, tracks};
 use crate::error::ce;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
@@ -31,7 +33,7 @@ use crate::model::features::unpack;
 use crate::model::features::{normalised, offsets_of};
 use crate::motion::{Clip, Skeleton};
 use crate::rng::Rng;
-use crate::species::Species;
+use crate::species::{shoulder_height, Species};
 use crate::text::prompt;
 
 use checkpoint::Checkpoint;
@@ -197,6 +199,7 @@ pub fn generate(
     // The source's root track (x, z, heading per 20 fps frame), and whether its path is the
     // clip's own (an animal window) rather than another body's (human motion).
     let mut heading_of = None;
+    let mut limbs_of = None;
     let mut own_path = false;
     let (z_a, frames, source) = match &req.motion {
         Motion::TextOnly => {
@@ -218,6 +221,9 @@ pub fn generate(
                 let z = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
                 // An animal window's E_a latent is decoded as it is; a human one is translated.
                 heading_of = lib.track(c.pick.entry, start * POOL);
+                if !from_animal {
+                    limbs_of = lib.limbs(c.pick.entry, start * POOL);
+                }
                 own_path = from_animal;
                 let z = if from_animal {
                     z
@@ -276,11 +282,21 @@ pub fn generate(
             let c = net.human.ae.encode_offsets(&offsets).map_err(ce)?;
             let (z_h, _) = net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
             let z = translate(ck, &text, &z_h)?;
-            heading_of = canonical::track(&ck.human.skeleton, clip);
+            heading_of = tracks::track(&ck.human.skeleton, clip);
+            let h = canonical::standing_height(&ck.human.skeleton);
+            limbs_of = Some(tracks::limb_heights(&ck.human.skeleton, clip, h));
             (z, frames, Source::File { path: path.clone() })
         }
     };
     let mut clip = decode(ck, &skeleton, &z_a, frames)?;
+    if let Some(source) = limbs_of.filter(|l| !l.is_empty()) {
+        let n = source.len().min(frames);
+        let legs = [
+            canonical::standing_height(&skeleton),
+            shoulder_height(&skeleton),
+        ];
+        clip = limbs::raise(&skeleton, &clip, &limbs::lifts(&source[..n], legs))?;
+    }
     if let Some(track) = heading_of.filter(|t| !t.is_empty()) {
         clip = if own_path {
             // The window's path, scaled from the captured animal's size to the species'.

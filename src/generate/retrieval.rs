@@ -36,6 +36,8 @@ pub struct Library {
     latent_dim: usize,
     /// Root tracks, `frames × 3` (x, z, heading), row-major; empty in older libraries.
     tracks: Vec<f32>,
+    /// Limb-end heights, `frames × 4` (÷ standing height), row-major; empty in older libraries.
+    limbs: Vec<f32>,
 }
 
 /// One library window ranked against a query.
@@ -113,6 +115,7 @@ impl Library {
             latents: Vec::new(),
             latent_dim,
             tracks: Vec::new(),
+            limbs: Vec::new(),
         }
     }
 
@@ -144,6 +147,16 @@ impl Library {
             true => get("tracks")?,
             false => (vec![0, 3], Vec::new()),
         };
+        let (bdims, limbs) = match map.contains_key("limbs") {
+            true => get("limbs")?,
+            false => (vec![0, 4], Vec::new()),
+        };
+        if !limbs.is_empty() && (bdims.len() != 2 || bdims[1] != 4 || bdims[0] != tdims[0]) {
+            return Err(Error::invalid(
+                tensors_path,
+                format!("limbs {bdims:?} do not fit tracks {tdims:?}"),
+            ));
+        }
         if ldims.len() != 3 || ldims[1] != 7 || ldims[2] != latent_dim || edims.len() != 2 {
             return Err(Error::invalid(
                 tensors_path,
@@ -173,6 +186,7 @@ impl Library {
             latents,
             latent_dim,
             tracks,
+            limbs,
         })
     }
 
@@ -223,6 +237,19 @@ impl Library {
         Some(rows.chunks_exact(3).map(|r| [r[0], r[1], r[2]]).collect())
     }
 
+    /// The limb-end heights of entry `i` from frame `start` (see
+    /// [`crate::data::tracks::limb_heights`]), if the library has them.
+    pub fn limbs(&self, i: usize, start: usize) -> Option<Vec<[f32; 4]>> {
+        let e = &self.entries[i];
+        let t = e.track.filter(|_| !self.limbs.is_empty())?;
+        let rows = &self.limbs[(t + start.min(e.frames)) * 4..(t + e.frames) * 4];
+        Some(
+            rows.chunks_exact(4)
+                .map(|r| [r[0], r[1], r[2], r[3]])
+                .collect(),
+        )
+    }
+
     /// The latent of entry `i`: `latent_frames × 7 × latent_dim` floats.
     pub fn latent(&self, i: usize) -> &[f32] {
         let e = &self.entries[i];
@@ -262,6 +289,7 @@ mod tests {
             latents: vec![0.0; offset * 7],
             latent_dim: 1,
             tracks: Vec::new(),
+            limbs: Vec::new(),
         }
     }
 

@@ -9,7 +9,7 @@
 
 use glam::{DQuat, DVec3};
 
-use crate::data::canonical::track;
+use crate::data::tracks::track;
 use crate::error::Result;
 use crate::motion::{Clip, Skeleton};
 
@@ -82,7 +82,7 @@ mod tests {
     use glam::{DQuat, DVec3};
 
     use super::*;
-    use crate::data::canonical::track;
+    use crate::data::tracks::track;
     use crate::species;
 
     /// The dog walking straight along +Z at 0.5 m/s for 3 s at 20 fps.

@@ -9,15 +9,16 @@
 //!
 //! Files per domain `d`: `d-library.safetensors` (`latents` f32 `[latent frames, 7, f_z]`,
 //! `embeddings` f32 `[captions, 384]`, `tracks` f32 `[frames, 3]`: each frame's root x, z and
-//! unwrapped heading, see [`canonical::track`]) and `d-library.json` (per window: id, frames, first latent
+//! unwrapped heading, see [`tracks::track`]; `limbs` f32 `[frames, 4]`: the four limb ends'
+//! heights ÷ standing height, see [`tracks::limb_heights`]) and `d-library.json` (per window: id, frames, first latent
 //! frame, latent frames, captions and their embedding rows).
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::data::canonical;
 use crate::data::store::Dataset;
+use crate::data::{canonical, tracks};
 use crate::error::{ce, Error, Result};
 use crate::io::atomic::write_atomic;
 use crate::text::cache::CachedEncoder;
@@ -43,8 +44,8 @@ pub struct Entry {
     pub captions: Vec<String>,
     /// Rows of the captions in `embeddings`.
     pub rows: Vec<usize>,
-    /// First row of the window's root track in `tracks` (`frames` rows); `None` in libraries
-    /// written before tracks existed.
+    /// First row of the window's root track in `tracks` and of its limb heights in `limbs`
+    /// (`frames` rows each); `None` in libraries written before tracks existed.
     #[serde(default)]
     pub track: Option<usize>,
 }
@@ -86,7 +87,9 @@ pub fn write(
     let fz = net.cfg.latent_dim;
     let (mut texts, mut entries, mut latents) =
         (Vec::<String>::new(), Vec::new(), Vec::<f32>::new());
-    let mut tracks: Vec<f32> = Vec::new();
+    let mut roots: Vec<f32> = Vec::new();
+    let mut limbs: Vec<f32> = Vec::new();
+    let height = canonical::standing_height(skeleton);
     for split in splits(domain) {
         for w in index
             .windows
@@ -104,9 +107,12 @@ pub fn write(
             let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;
             let z: Vec<f32> = z.flatten_all().and_then(|z| z.to_vec1()).map_err(ce)?;
             let rows: Vec<usize> = (texts.len()..texts.len() + w.captions.len()).collect();
-            let track = tracks.len() / 3;
-            let rows3 = canonical::track(skeleton, &clip).unwrap_or_else(|| vec![[0.0; 3]; w.len]);
-            tracks.extend(rows3.iter().flatten());
+            let track = roots.len() / 3;
+            let rows3 = tracks::track(skeleton, &clip).unwrap_or_else(|| vec![[0.0; 3]; w.len]);
+            roots.extend(rows3.iter().flatten());
+            let mut rows4 = tracks::limb_heights(skeleton, &clip, height);
+            rows4.resize(w.len, [0.0; 4]);
+            limbs.extend(rows4.iter().flatten());
             texts.extend(w.captions.iter().cloned());
             entries.push(Entry {
                 id: w.id.clone(),
@@ -137,7 +143,8 @@ pub fn write(
         .flat_map(|v| v.to_le_bytes())
         .collect();
     let feat: Vec<u8> = latents.iter().flat_map(|v| v.to_le_bytes()).collect();
-    let track_bytes: Vec<u8> = tracks.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let track_bytes: Vec<u8> = roots.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let limb_bytes: Vec<u8> = limbs.iter().flat_map(|v| v.to_le_bytes()).collect();
     fn view(shape: Vec<usize>, data: &[u8]) -> safetensors::tensor::TensorView<'_> {
         safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape, data)
             .expect("shape matches")
@@ -151,7 +158,11 @@ pub fn write(
             ("latents".to_string(), view(vec![frames, 7, fz], &feat)),
             (
                 "tracks".to_string(),
-                view(vec![tracks.len() / 3, 3], &track_bytes),
+                view(vec![roots.len() / 3, 3], &track_bytes),
+            ),
+            (
+                "limbs".to_string(),
+                view(vec![limbs.len() / 4, 4], &limb_bytes),
             ),
         ],
         None,

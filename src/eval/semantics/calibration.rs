@@ -1,6 +1,7 @@
-//! The checks run on real motion: the animal windows whose labels hold one action (lie, stand,
-//! sit, walk, a walk with one turn) should pass that action's check, and the windows of the other
-//! actions should mostly fail it. This is what says the checks measure what they claim.
+//! The checks run on real motion: the animal windows labelled with an action (only lying, only
+//! sitting, a walk with one turn; or any window holding a jump, a rear or a beg) should pass that
+//! action's check, and the windows without any of its labels should mostly fail it. This is what
+//! says the checks measure what they claim.
 
 use serde::Serialize;
 
@@ -15,27 +16,31 @@ use super::checks::{judge, measure, Expect, Side};
 pub struct Calibration {
     /// The check.
     pub expect: Expect,
-    /// The window labels it is run on (all of them, and only them).
+    /// The window labels it is run on.
     pub actions: Vec<String>,
+    /// Whether a window must have exactly these labels (else any one of them).
+    pub exactly: bool,
     /// Windows with those labels that pass.
     pub passed: usize,
     /// Windows with those labels.
     pub windows: usize,
-    /// Windows with the other labels of this table that pass (false positives).
+    /// Windows with none of the labels that pass (false positives).
     pub others_passed: usize,
-    /// Windows with the other labels.
+    /// Windows with none of the labels.
     pub others: usize,
 }
 
-/// The labelled window sets and their checks.
-fn sets() -> Vec<(Expect, Vec<&'static str>)> {
+/// The labelled window sets and their checks: (check, labels, exactly these labels).
+fn sets() -> Vec<(Expect, Vec<&'static str>, bool)> {
     vec![
-        (Expect::LieDown, vec!["lie"]),
-        (Expect::StandStill, vec!["stand"]),
-        (Expect::Sit, vec!["sit"]),
-        (Expect::Walk, vec!["walk"]),
-        (Expect::Turn(Side::Left), vec!["walk", "turn-left"]),
-        (Expect::Turn(Side::Right), vec!["walk", "turn-right"]),
+        (Expect::LieDown, vec!["lie"], true),
+        (Expect::StandStill, vec!["stand"], true),
+        (Expect::Sit, vec!["sit"], true),
+        (Expect::Walk, vec!["walk"], true),
+        (Expect::Turn(Side::Left), vec!["walk", "turn-left"], true),
+        (Expect::Turn(Side::Right), vec!["walk", "turn-right"], true),
+        (Expect::Jump, vec!["jump"], false),
+        (Expect::RearUp, vec!["rear", "beg"], false),
     ]
 }
 
@@ -45,29 +50,37 @@ pub fn calibrate(dataset: &Dataset) -> Result<Vec<Calibration>> {
     let index = dataset.index.domains.get("animal").ok_or_else(missing)?;
     let domain = dataset.domains.get("animal").ok_or_else(missing)?;
     let skeleton = &domain.skeleton.skeleton;
-    let sets = sets();
-    // (set index, measures) of every window whose labels are exactly one set's.
     let mut measured = Vec::new();
     for w in &index.windows {
-        let Some(k) = sets.iter().position(|(_, a)| w.actions == *a) else {
-            continue;
-        };
         let clip = canonical::window(skeleton, &domain.clips[w.clip], w.start, w.len)?;
-        measured.push((k, measure(skeleton, &clip)));
+        measured.push((&w.actions, measure(skeleton, &clip)));
     }
-    Ok(sets
-        .iter()
-        .enumerate()
-        .map(|(k, (expect, actions))| {
-            let pass = |m| judge(*expect, m, None).0;
-            let (mine, other): (Vec<_>, Vec<_>) = measured.iter().partition(|(j, _)| *j == k);
+    Ok(sets()
+        .into_iter()
+        .map(|(expect, actions, exactly)| {
+            let pass = |m| judge(expect, m, None).0;
+            let mine = |a: &Vec<String>| {
+                if exactly {
+                    *a == actions
+                } else {
+                    a.iter().any(|x| actions.contains(&x.as_str()))
+                }
+            };
+            let none = |a: &Vec<String>| !a.iter().any(|x| actions.contains(&x.as_str()));
+            let count = |f: &dyn Fn(&Vec<String>) -> bool, passing: bool| {
+                measured
+                    .iter()
+                    .filter(|(a, m)| f(a) && (!passing || pass(m)))
+                    .count()
+            };
             Calibration {
-                expect: *expect,
+                expect,
                 actions: actions.iter().map(|a| a.to_string()).collect(),
-                passed: mine.iter().filter(|(_, m)| pass(m)).count(),
-                windows: mine.len(),
-                others_passed: other.iter().filter(|(_, m)| pass(m)).count(),
-                others: other.len(),
+                exactly,
+                passed: count(&mine, true),
+                windows: count(&mine, false),
+                others_passed: count(&none, true),
+                others: count(&none, false),
             }
         })
         .collect())
@@ -76,15 +89,21 @@ pub fn calibrate(dataset: &Dataset) -> Result<Vec<Calibration>> {
 /// The calibration as a Markdown table.
 pub fn markdown(rows: &[Calibration]) -> String {
     let mut s = String::from(
-        "The checks on real dog motion (the animal windows labelled with one action): that \
-         action's windows should pass, the other labels' windows should fail.\n\n\
-         | check | labels | pass | of | other labels passing | of |\n|---|---|---:|---:|---:|---:|\n",
+        "The checks on real dog motion (the dataset's animal windows, by their labels): the \
+         labelled windows should pass, the windows with none of the labels should fail (lying and \
+         sitting windows also stand still, and turning walks also walk).\n\n\
+         | check | labels | pass | of | windows without the labels passing | of |\n\
+         |---|---|---:|---:|---:|---:|\n",
     );
     for r in rows {
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} |\n",
             r.expect.name(),
-            r.actions.join(" + "),
+            if r.exactly {
+                format!("only {}", r.actions.join(" + "))
+            } else {
+                format!("any of {}", r.actions.join(", "))
+            },
             r.passed,
             r.windows,
             r.others_passed,

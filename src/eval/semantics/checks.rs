@@ -44,7 +44,8 @@ pub enum Expect {
     Walk,
     /// At least 1.3 × the speed of the same species' walk with the same seed.
     Run,
-    /// Root rises 15 % of standing height above its median and all four paws leave the floor.
+    /// Root rises 15 % of standing height above its median and all four paws leave the floor
+    /// (5 % of standing height) for two frames.
     Jump,
     /// Both front paws at least 40 % of shoulder height up for 0.3 s.
     RearUp,
@@ -106,7 +107,8 @@ pub struct Measures {
     pub speed_h: f64,
     /// Highest root rise above its median, ÷ standing height.
     pub rise: f64,
-    /// Frames with all four paws at least 4 % of standing height up.
+    /// Frames with all four paws at least 5 % of standing height above the clip's floor (the
+    /// 5th percentile of the lowest paw).
     pub airborne: usize,
     /// Longest run of seconds with both front paws up ≥ 40 % of shoulder height.
     pub both_front_up_s: f64,
@@ -179,6 +181,16 @@ pub fn measure(skeleton: &Skeleton, clip: &Clip) -> Measures {
     if root.is_empty() {
         return Measures::default();
     }
+    // Paw lifts above the clip's own floor: the 5th percentile of the lowest paw per frame.
+    let mut lowest: Vec<f64> = lift
+        .iter()
+        .map(|l| l.iter().copied().fold(f64::INFINITY, f64::min))
+        .collect();
+    lowest.sort_by(f64::total_cmp);
+    let ground = lowest[lowest.len() / 20];
+    for l in &mut lift {
+        l.iter_mut().for_each(|v| *v -= ground);
+    }
     // Unwrapped heading.
     for i in 1..yaw.len() {
         let mut d = yaw[i] - yaw[i - 1];
@@ -231,7 +243,7 @@ pub fn measure(skeleton: &Skeleton, clip: &Clip) -> Measures {
         rise: sorted[n - 1] - median,
         airborne: lift
             .iter()
-            .filter(|l| l.iter().all(|&v| v >= 0.04 * h))
+            .filter(|l| l.iter().all(|&v| v >= 0.05 * h))
             .count(),
         both_front_up_s: longest(n, fps, |i| up(i, 0, 0.4, s) && up(i, 1, 0.4, s)),
         left_front_up_s: longest(n, fps, |i| up(i, 0, 0.25, s) && down(i, 1, s)),
