@@ -194,7 +194,6 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
 
 #[cfg(test)]
 mod tests {
-    use glam::DVec3;
 
     use super::*;
     use crate::data::canonical::contact_points;
