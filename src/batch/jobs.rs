@@ -10,7 +10,7 @@
 //! seeds = [0]
 //! out = "out/quickstart"        # relative to this file's folder; `--out` overrides
 //! in_place = false              # remove the root's horizontal motion
-//! clean_feet = false            # foot-skate cleanup during paw contacts
+//! clean_feet = true             # foot-skate cleanup during paw contacts (the default)
 //! checkpoint = "default"        # or a folder `omg train` wrote (relative to this file)
 //!
 //! [[job]]
@@ -262,7 +262,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
             .clean_feet
             .as_ref()
             .or(defaults.clean_feet.as_ref())
-            .is_some_and(|v| *v.get_ref());
+            .is_none_or(|v| *v.get_ref());
         let checkpoint = match j.checkpoint.as_ref().or(defaults.checkpoint.as_ref()) {
             Some(c) if c.get_ref() != "default" => {
                 let dir = resolve(c.get_ref());

@@ -32,11 +32,12 @@ pub struct EvalArgs {
     #[arg(long, default_value = "models/evaluator")]
     evaluator: PathBuf,
     /// Systems, comma-separated: real, retrieval, human-source (the library's human motion
-    /// before translation, a diagnostic), full, full-clean-feet, text-only.
+    /// before translation, a diagnostic), full (as `omg generate` runs), full-raw (without the
+    /// foot-skate cleanup), text-only.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "real,retrieval,human-source,full,full-clean-feet,text-only"
+        default_value = "real,retrieval,human-source,full,full-raw,text-only"
     )]
     systems: Vec<String>,
     /// A further checkpoint to score as NAME=DIR (animal-only, no-ee, no-cons, mlp-head, or
@@ -64,6 +65,9 @@ enum EvalCommand {
         /// Every fourth case with one seed (CI).
         #[arg(long)]
         quick: bool,
+        /// Generate without the foot-skate cleanup (`omg generate --no-clean-feet`).
+        #[arg(long)]
+        no_clean_feet: bool,
         /// Seeds each case runs with, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
         seeds: Vec<u64>,
@@ -97,9 +101,9 @@ enum EvalCommand {
 
 /// The systems scored on the main checkpoint: key, report name, text-only, clean feet.
 const MODELS: [(&str, &str, bool, bool); 3] = [
-    ("full", "omg (full model)", false, false),
-    ("full-clean-feet", "omg, --clean-feet", false, true),
-    ("text-only", "omg, text-only rollout", true, false),
+    ("full", "omg (full model)", false, true),
+    ("full-raw", "omg, --no-clean-feet", false, false),
+    ("text-only", "omg, text-only rollout", true, true),
 ];
 
 /// The baseline and ablations the issue asks for (each `pipelines/train-NAME.toml`), with what
@@ -122,6 +126,7 @@ fn trained_steps(dir: &std::path::Path) -> Option<u64> {
 fn semantics(
     checkpoint: Option<&std::path::Path>,
     quick: bool,
+    clean_feet: bool,
     seeds: &[u64],
     data: Option<&std::path::Path>,
     text_model: Option<&std::path::Path>,
@@ -141,7 +146,7 @@ fn semantics(
     if seeds.is_empty() {
         bail!("--seeds: expected at least one seed");
     }
-    let outcomes = semantics::run(&ck, &cases, seeds, &mut embed)?;
+    let outcomes = semantics::run(&ck, &cases, seeds, clean_feet, &mut embed)?;
     let default_data = std::path::Path::new("data/omg");
     let data = data.or_else(|| {
         default_data
@@ -197,6 +202,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     if let Some(EvalCommand::Semantics {
         checkpoint,
         quick,
+        no_clean_feet,
         seeds,
         data,
         text_model,
@@ -206,6 +212,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         return semantics(
             checkpoint.as_deref(),
             *quick,
+            !*no_clean_feet,
             seeds,
             data.as_deref(),
             text_model.as_deref(),
@@ -259,7 +266,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         {
             bail!(
                 "--systems: unknown system {s:?} (expected real, retrieval, human-source, full, \
-                 full-clean-feet, text-only)"
+                 full-raw, text-only)"
             );
         }
     }
@@ -327,7 +334,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             checkpoint: ck,
             // A model trained without human data has no human latent to translate.
             text_only: ck.config.model.animal_only,
-            clean_feet: false,
+            // As the main row: what `omg generate` gives by default.
+            clean_feet: true,
         });
     }
     let mut missing = Vec::new();

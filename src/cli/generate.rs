@@ -39,9 +39,10 @@ pub struct GenerateArgs {
     /// Remove the root's horizontal motion (the animal stays on the spot).
     #[arg(long)]
     in_place: bool,
-    /// Foot-skate cleanup: planted paws stay put and the body travels by what the legs push.
+    /// Keep the foot-skate cleanup off (it is on by default: planted paws stay put and the body
+    /// travels by what the legs push).
     #[arg(long)]
-    clean_feet: bool,
+    no_clean_feet: bool,
     /// Drive the animal with this human motion: a .bvh on a Bandai, CMU, Mixamo or SMPL-named
     /// rig, or a (T, 22, 3) .npy of joint positions (HumanML3D layout, 20 fps).
     #[arg(long, value_name = "FILE")]
@@ -129,7 +130,7 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         fps: args.fps,
         formats,
         in_place: args.in_place,
-        clean_feet: args.clean_feet,
+        clean_feet: !args.no_clean_feet,
         checkpoint: args.checkpoint.clone(),
         motion,
     };

@@ -38,7 +38,7 @@ const NOT_ABLATIONS: [&str; 6] = [
     "real",
     "retrieval",
     "human-source",
-    "full-clean-feet",
+    "full-raw",
     "text-only",
     "animal-only",
 ];

@@ -139,6 +139,7 @@ fn generated(
     species: &Species,
     prompt: &str,
     seed: u64,
+    clean_feet: bool,
     embed: &mut Embed,
 ) -> Result<(Measures, String)> {
     let texts = generate::texts(prompt, species, registry);
@@ -150,18 +151,20 @@ fn generated(
         seconds: SECONDS,
         fps: FPS,
         in_place: false,
-        clean_feet: false,
+        clean_feet,
         motion: Motion::Library,
     };
     let g = generate::generate(ck, &req, &v[0], &v[1])?;
     Ok((measure(&g.skeleton, &g.clip), source_name(&g.source)))
 }
 
-/// Runs `cases` with each of `seeds` on `ck`.
+/// Runs `cases` with each of `seeds` on `ck` (with `omg generate`'s foot-skate cleanup when
+/// `clean_feet`).
 pub fn run(
     ck: &Checkpoint,
     cases: &[Case],
     seeds: &[u64],
+    clean_feet: bool,
     embed: &mut Embed,
 ) -> Result<Vec<Outcome>> {
     let registry = species::builtin()?;
@@ -170,10 +173,14 @@ pub fn run(
         let sp = species::lookup(c.species, &registry)
             .map_err(|e| Error::Argument(format!("semantic case {:?}: {e}", c.prompt)))?;
         for &seed in seeds {
-            let (m, source) = generated(ck, &registry, &sp, c.prompt, seed, embed)?;
+            let (m, source) = generated(ck, &registry, &sp, c.prompt, seed, clean_feet, embed)?;
             let walk = if c.expect == Run {
                 let walk = format!("a {} walks forward", sp.name);
-                Some(generated(ck, &registry, &sp, &walk, seed, embed)?.0.speed)
+                Some(
+                    generated(ck, &registry, &sp, &walk, seed, clean_feet, embed)?
+                        .0
+                        .speed,
+                )
             } else {
                 None
             };
