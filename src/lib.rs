@@ -1,9 +1,21 @@
 //! omg: text to skeletal animal animation (OmniMotionGPT, CVPR 2024).
 //!
-//! A map of the code:
+//! A map of the code, each layer using only the ones above it
+//! (motion ← io ← data ← species ← text ← model ← {train, generate} ← {batch, eval} ← the
+//! binary's `cli`):
 //! - [`motion`]: the data model. [`Skeleton`], [`Clip`], rotations, forward kinematics, resampling,
 //!   skeleton files (`skeletons/*.toml`).
 //! - [`io`]: file formats. BVH in and out, glTF binary and USD ASCII out, atomic writes.
+//! - [`data`]: datasets from real capture: rigs, canonical clips, windows, captions, splits,
+//!   statistics, the per-frame tracks a library stores.
+//! - [`species`]: the species registry (`species/*.toml`): proportions and prompt nouns.
+//! - [`text`]: the sentence encoder (all-MiniLM-L6-v2 in candle), its cache, prompt rewriting.
+//! - [`model`]: the OmniMotionGPT network, its features, weights and motion libraries.
+//! - [`train`]: the training loop, batches, Adam, checkpoints (`omg train`).
+//! - [`generate`]: text → animal motion with a checkpoint, and the post-processing.
+//! - [`batch`]: job files, manifests, resume, shards (`omg batch`).
+//! - [`eval`]: the independent evaluator, metrics, protocols, the semantic suite (`omg eval`).
+//! - [`rng`]: the seeded generator every stage shares.
 //! - [`error`]: the library's [`Error`].
 //!
 //! The `omg` binary (`src/main.rs`, `src/cli/`) is the only place that uses `anyhow`.

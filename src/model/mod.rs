@@ -21,6 +21,17 @@ pub mod weights;
 
 use serde::{Deserialize, Serialize};
 
+/// The latent head E_t's form. Config files spell it `"linear"` or `"mlp"`; anything else is an
+/// error naming the file and line (a typo used to train the linear head silently).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeadKind {
+    /// One linear map (the paper's choice).
+    Linear,
+    /// Linear → GELU → linear (ablation B).
+    Mlp,
+}
+
 /// Widths and depths of the network, and the loss weights.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -46,7 +57,7 @@ pub struct ModelConfig {
     /// Longest clip in frames (paper: 196).
     pub max_frames: usize,
     /// Latent head E_t: `"linear"` (the paper's choice) or `"mlp"` (ablation B).
-    pub latent_head: String,
+    pub latent_head: HeadKind,
     /// λ1: text similarity of each autoencoder's latent.
     pub lambda_clip: f64,
     /// λ2: reconstruction through D_t.
@@ -81,7 +92,7 @@ impl ModelConfig {
             decoder_heads: 8,
             decoder_layers: 4,
             max_frames: 196,
-            latent_head: "linear".into(),
+            latent_head: HeadKind::Linear,
             lambda_clip: 1.0,
             lambda_trec: 1.0,
             lambda_cons: 0.1,

@@ -11,7 +11,7 @@ use candle_nn::{linear, Linear, VarBuilder};
 use super::autoencoder::{MotionAutoencoder, POOL};
 use super::kinematics;
 use super::text_decoder::TextDecoder;
-use super::ModelConfig;
+use super::{HeadKind, ModelConfig};
 
 /// Width of the text space.
 pub const TEXT_DIM: usize = 384;
@@ -29,12 +29,12 @@ pub enum LatentHead {
 impl LatentHead {
     fn new(cfg: &ModelConfig, vb: VarBuilder) -> Result<LatentHead> {
         let input = 7 * cfg.latent_dim;
-        Ok(match cfg.latent_head.as_str() {
-            "mlp" => LatentHead::Mlp(
+        Ok(match cfg.latent_head {
+            HeadKind::Mlp => LatentHead::Mlp(
                 linear(input, 512, vb.pp("fc1"))?,
                 linear(512, TEXT_DIM, vb.pp("fc2"))?,
             ),
-            _ => LatentHead::Linear(linear(input, TEXT_DIM, vb.pp("fc"))?),
+            HeadKind::Linear => LatentHead::Linear(linear(input, TEXT_DIM, vb.pp("fc"))?),
         })
     }
 

@@ -176,3 +176,36 @@ impl TrainConfig {
         Ok(cfg)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::HeadKind;
+
+    fn load(text: &str) -> Result<TrainConfig> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.toml");
+        std::fs::write(&path, text).unwrap();
+        TrainConfig::load(&path)
+    }
+
+    #[test]
+    fn the_latent_head_is_checked_not_guessed() {
+        let mlp = load("preset = \"default\"\n[model]\nlatent_head = \"mlp\"\n").unwrap();
+        assert_eq!(mlp.model.latent_head, HeadKind::Mlp);
+        let err = load("preset = \"default\"\n[model]\nlatent_head = \"mpl\"\n").unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains("c.toml") && msg.contains("mpl") && msg.contains("mlp"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn the_end_effector_position_weight_defaults_to_off() {
+        let cfg = load("preset = \"default\"\n").unwrap();
+        assert_eq!(cfg.model.lambda_ee_pos, 0.0);
+        let on = load("preset = \"default\"\n[model]\nlambda_ee_pos = 30.0\n").unwrap();
+        assert_eq!(on.model.lambda_ee_pos, 30.0);
+    }
+}
