@@ -26,13 +26,13 @@ pub fn limb_heights(skeleton: &Skeleton, clip: &Clip, height: f64) -> Vec<[f32; 
         .collect()
 }
 
-/// Per frame (x, z, heading) of a clip's root on `skeleton`: metres, metres, radians about +Y
-/// (0 = facing +Z, a left turn positive), the heading unwrapped. `None` when the skeleton has no
+/// Per frame (x, z, heading, height) of a clip's root on `skeleton`: metres, metres, radians
+/// about +Y (0 = facing +Z, a left turn positive; unwrapped), metres. `None` when the skeleton has no
 /// `across` joints to tell which way it faces.
-pub fn track(skeleton: &Skeleton, clip: &Clip) -> Option<Vec<[f32; 3]>> {
+pub fn track(skeleton: &Skeleton, clip: &Clip) -> Option<Vec<[f32; 4]>> {
     let across = skeleton.roles()?.across?;
     let mut pose = Vec::new();
-    let mut out: Vec<[f32; 3]> = Vec::with_capacity(clip.frames());
+    let mut out: Vec<[f32; 4]> = Vec::with_capacity(clip.frames());
     let mut last: Option<f64> = None;
     for f in 0..clip.frames() {
         fk::pose_world(skeleton, clip, f, &mut pose);
@@ -42,7 +42,7 @@ pub fn track(skeleton: &Skeleton, clip: &Clip) -> Option<Vec<[f32; 3]>> {
             h = prev + wrap(h - prev);
         }
         last = Some(h);
-        out.push([p[0].x as f32, p[0].z as f32, h as f32]);
+        out.push([p[0].x as f32, p[0].z as f32, h as f32, p[0].y as f32]);
     }
     Some(out)
 }

@@ -34,7 +34,7 @@ pub struct Library {
     latents: Vec<f32>,
     /// Width of a primal slot of the latent.
     latent_dim: usize,
-    /// Root tracks, `frames × 3` (x, z, heading), row-major; empty in older libraries.
+    /// Root tracks, `frames × 4` (x, z, heading, height), row-major; empty in older libraries.
     tracks: Vec<f32>,
     /// Limb-end heights, `frames × 4` (÷ standing height), row-major; empty in older libraries.
     limbs: Vec<f32>,
@@ -145,8 +145,14 @@ impl Library {
         let (ldims, latents) = get("latents")?;
         let (tdims, tracks) = match map.contains_key("tracks") {
             true => get("tracks")?,
-            false => (vec![0, 3], Vec::new()),
+            false => (vec![0, 4], Vec::new()),
         };
+        if !tracks.is_empty() && (tdims.len() != 2 || tdims[1] != 4) {
+            return Err(Error::invalid(
+                tensors_path,
+                format!("tracks {tdims:?} are not (frames, 4): x, z, heading, height"),
+            ));
+        }
         let (bdims, limbs) = match map.contains_key("limbs") {
             true => get("limbs")?,
             false => (vec![0, 4], Vec::new()),
@@ -228,13 +234,17 @@ impl Library {
         e.iter().zip(query).map(|(a, b)| a * b).sum()
     }
 
-    /// The root track of entry `i` from frame `start`, `(x, z, heading)` per frame (see
+    /// The root track of entry `i` from frame `start`, `(x, z, heading, height)` per frame (see
     /// [`crate::data::canonical::track`]), if the library has tracks.
-    pub fn track(&self, i: usize, start: usize) -> Option<Vec<[f32; 3]>> {
+    pub fn track(&self, i: usize, start: usize) -> Option<Vec<[f32; 4]>> {
         let e = &self.entries[i];
         let t = e.track.filter(|_| !self.tracks.is_empty())?;
-        let rows = &self.tracks[(t + start.min(e.frames)) * 3..(t + e.frames) * 3];
-        Some(rows.chunks_exact(3).map(|r| [r[0], r[1], r[2]]).collect())
+        let rows = &self.tracks[(t + start.min(e.frames)) * 4..(t + e.frames) * 4];
+        Some(
+            rows.chunks_exact(4)
+                .map(|r| [r[0], r[1], r[2], r[3]])
+                .collect(),
+        )
     }
 
     /// The limb-end heights of entry `i` from frame `start` (see

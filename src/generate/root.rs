@@ -43,19 +43,20 @@ fn smooth(v: &[f64], radius: usize) -> Vec<f64> {
 /// `clip` (on `skeleton`) turned frame by frame so that its heading changes as `source`'s does
 /// (a [`track`]; frame `f` of the clip follows row `f`, the last row holding past its end): the
 /// root rotation gains a yaw of (source change − own change) since frame 0, smoothed over
-/// ±[`SMOOTH`] frames, and each root step is turned by that frame's yaw. Heights, limbs and the clip's speed are kept.
-pub fn follow_heading(skeleton: &Skeleton, clip: &Clip, source: &[[f32; 3]]) -> Result<Clip> {
+/// ±[`SMOOTH`] frames, and each root step is turned by that frame's yaw. Heights, limbs and the
+/// clip's speed are kept.
+pub fn follow_heading(skeleton: &Skeleton, clip: &Clip, source: &[[f32; 4]]) -> Result<Clip> {
     follow(skeleton, clip, source, None)
 }
 
-/// [`follow_heading`], and the root's horizontal path replaced by `source`'s, scaled by `scale`
-/// and turned to start along the clip's own first heading: for a source that is the same motion
+/// [`follow_heading`], and the root's path (horizontal and height) replaced by `source`'s,
+/// scaled by `scale` and turned to start along the clip's own first heading: for a source that is the same motion
 /// the clip was decoded from (an animal library window), so its real path comes back with it
 /// ("stands still" stands, "runs" keeps its speed).
 pub fn follow_track(
     skeleton: &Skeleton,
     clip: &Clip,
-    source: &[[f32; 3]],
+    source: &[[f32; 4]],
     scale: f64,
 ) -> Result<Clip> {
     follow(skeleton, clip, source, Some(scale))
@@ -64,7 +65,7 @@ pub fn follow_track(
 fn follow(
     skeleton: &Skeleton,
     clip: &Clip,
-    source: &[[f32; 3]],
+    source: &[[f32; 4]],
     path_scale: Option<f64>,
 ) -> Result<Clip> {
     let (Some(own), Some(first)) = (track(skeleton, clip), source.first()) else {
@@ -88,15 +89,17 @@ fn follow(
     let mut at = start;
     // The source's path turned from its first heading onto the clip's.
     let turn = DQuat::from_rotation_y(a0 - s0);
-    let xz = |r: &[f32; 3]| DVec3::new(r[0] as f64, 0.0, r[1] as f64);
+    let xz = |r: &[f32; 4]| DVec3::new(r[0] as f64, 0.0, r[1] as f64);
     for f in 0..frames {
         let q = DQuat::from_rotation_y(yaw[f]);
         rotations[f * joints] = (q * rotations[f * joints]).normalize();
+        let mut y = root[f].y;
         if let Some(k) = path_scale {
             let r = &source[f.min(source.len() - 1)];
             at = start + turn * (xz(r) - xz(first)) * k;
+            y = r[3] as f64 * k;
         }
-        positions.push(DVec3::new(at.x, root[f].y, at.z));
+        positions.push(DVec3::new(at.x, y, at.z));
         if path_scale.is_none() && f + 1 < frames {
             let step = root[f + 1] - root[f];
             at += q * DVec3::new(step.x, 0.0, step.z);
@@ -126,11 +129,11 @@ mod tests {
     }
 
     /// A source track turning left by `turn` radians over 60 frames along a quarter circle.
-    fn turning(turn: f64) -> Vec<[f32; 3]> {
+    fn turning(turn: f64) -> Vec<[f32; 4]> {
         (0..60)
             .map(|f| {
                 let a = turn * f as f64 / 59.0;
-                [(1.0 - a.cos()) as f32, a.sin() as f32, a as f32]
+                [(1.0 - a.cos()) as f32, a.sin() as f32, a as f32, 0.4]
             })
             .collect()
     }
@@ -170,6 +173,6 @@ mod tests {
             * 0.5;
         let got = DVec3::new(r[59].x, 0.0, r[59].z);
         assert!((got - want).length() < 1e-5, "{got} vs {want}");
-        assert_eq!(r[30].y, clip.root_translation()[30].y);
+        assert!((r[30].y - 0.2).abs() < 1e-6, "the source's height, scaled");
     }
 }

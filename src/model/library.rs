@@ -8,8 +8,8 @@
 //! generation ranks the human library with, so the two libraries' similarities compare.
 //!
 //! Files per domain `d`: `d-library.safetensors` (`latents` f32 `[latent frames, 7, f_z]`,
-//! `embeddings` f32 `[captions, 384]`, `tracks` f32 `[frames, 3]`: each frame's root x, z and
-//! unwrapped heading, see [`tracks::track`]; `limbs` f32 `[frames, 4]`: the four limb ends'
+//! `embeddings` f32 `[captions, 384]`, `tracks` f32 `[frames, 4]`: each frame's root x, z,
+//! unwrapped heading and height, see [`tracks::track`]; `limbs` f32 `[frames, 4]`: the four limb ends'
 //! heights ÷ standing height, see [`tracks::limb_heights`]) and `d-library.json` (per window: id, frames, first latent
 //! frame, latent frames, captions and their embedding rows).
 
@@ -107,12 +107,12 @@ pub fn write(
             let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;
             let z: Vec<f32> = z.flatten_all().and_then(|z| z.to_vec1()).map_err(ce)?;
             let rows: Vec<usize> = (texts.len()..texts.len() + w.captions.len()).collect();
-            let track = roots.len() / 3;
-            let rows3 = tracks::track(skeleton, &clip).unwrap_or_else(|| vec![[0.0; 3]; w.len]);
-            roots.extend(rows3.iter().flatten());
-            let mut rows4 = tracks::limb_heights(skeleton, &clip, height);
-            rows4.resize(w.len, [0.0; 4]);
-            limbs.extend(rows4.iter().flatten());
+            let track = roots.len() / 4;
+            let root_rows = tracks::track(skeleton, &clip).unwrap_or_else(|| vec![[0.0; 4]; w.len]);
+            roots.extend(root_rows.iter().flatten());
+            let mut limb_rows = tracks::limb_heights(skeleton, &clip, height);
+            limb_rows.resize(w.len, [0.0; 4]);
+            limbs.extend(limb_rows.iter().flatten());
             texts.extend(w.captions.iter().cloned());
             entries.push(Entry {
                 id: w.id.clone(),
@@ -158,7 +158,7 @@ pub fn write(
             ("latents".to_string(), view(vec![frames, 7, fz], &feat)),
             (
                 "tracks".to_string(),
-                view(vec![roots.len() / 3, 3], &track_bytes),
+                view(vec![roots.len() / 4, 4], &track_bytes),
             ),
             (
                 "limbs".to_string(),
