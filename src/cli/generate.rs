@@ -41,8 +41,11 @@ pub struct GenerateArgs {
     in_place: bool,
     /// Keep the foot-skate cleanup off (it is on by default: planted paws stay put and the body
     /// travels by what the legs push).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "clean_feet")]
     no_clean_feet: bool,
+    /// The foot-skate cleanup (the default; kept so existing scripts run).
+    #[arg(long)]
+    clean_feet: bool,
     /// Drive the animal with this human motion: a .bvh on a Bandai, CMU, Mixamo or SMPL-named
     /// rig, or a (T, 22, 3) .npy of joint positions (HumanML3D layout, 20 fps).
     #[arg(long, value_name = "FILE")]

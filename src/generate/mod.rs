@@ -288,7 +288,8 @@ pub fn generate(
             (z, frames, Source::File { path: path.clone() })
         }
     };
-    let mut clip = decode(ck, &skeleton, &z_a, frames)?;
+    let joints: Vec<usize> = (0..skeleton.len()).collect();
+    let mut clip = post::smooth_rotations(&decode(ck, &skeleton, &z_a, frames)?, &joints)?;
     if let Some(source) = limbs_of.filter(|l| !l.is_empty()) {
         let n = source.len().min(frames);
         let legs = [

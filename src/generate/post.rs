@@ -1,7 +1,7 @@
 //! Post-processing of a generated clip: exact length (looping with a cross-fade when the model's
 //! motion is shorter), feet on the floor, root motion kept or removed, and the output frame rate.
 
-use glam::DVec3;
+use glam::{DQuat, DVec3, DVec4};
 
 use crate::data::canonical;
 use crate::error::{Error, Result};
@@ -71,10 +71,14 @@ pub fn ground(skeleton: &Skeleton, clip: &Clip) -> Clip {
     with_root(clip, root)
 }
 
+/// Largest root correction of [`clean_feet`] in one frame, standing heights per second.
+pub const MAX_CORRECTION: f64 = 6.0;
+
 /// `clip` with less foot skating: on each frame step, the root moves back by the mean horizontal
 /// step of the contact points that are planted (within 3 % of the standing height of the floor
 /// on both frames), so planted paws stay where they are and the body travels by what the legs
-/// push. Frames with no planted paw keep their own root step.
+/// push, by at most [`MAX_CORRECTION`] per frame. Frames with no planted paw keep their own root
+/// step.
 pub fn clean_feet(skeleton: &Skeleton, clip: &Clip) -> Clip {
     let contacts = canonical::contacts_of(skeleton);
     let height = canonical::standing_height(skeleton);
@@ -96,7 +100,10 @@ pub fn clean_feet(skeleton: &Skeleton, clip: &Clip) -> Clip {
             .map(|(a, b)| DVec3::new(b.x - a.x, 0.0, b.z - a.z))
             .collect();
         if !planted.is_empty() {
-            offset -= planted.iter().sum::<DVec3>() / planted.len() as f64;
+            // A decoded pose that glitches moves its paws far in one frame; following them all
+            // the way would move the whole body as far, so one frame's correction is capped.
+            let step = planted.iter().sum::<DVec3>() / planted.len() as f64;
+            offset -= step.clamp_length_max(MAX_CORRECTION * height / clip.fps());
         }
         root.push(clip.root_translation()[f] + offset);
     }
@@ -208,4 +215,35 @@ mod tests {
         let (short, repeats) = fit_length(&skel, &clip, 10).unwrap();
         assert_eq!((short.frames(), repeats), (10, 0));
     }
+}
+
+/// Binomial weights of [`smooth_rotations`], over frames −2..=2 (at 20 fps: ±0.1 s).
+pub const SMOOTHING: [f64; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
+
+/// `clip` with the rotations of `joints` low-passed over time by [`SMOOTHING`] (each neighbour
+/// sign-aligned to the frame, the weighted sum renormalised; the window is cut at the ends). The
+/// decoder upsamples its latent by repeating each latent frame four times, and its output turns
+/// in steps at those boundaries; this takes the steps out and keeps slower motion.
+pub fn smooth_rotations(clip: &Clip, joints: &[usize]) -> Result<Clip> {
+    let (frames, n) = (clip.frames(), clip.joint_count());
+    let src = clip.rotations();
+    let mut out = src.to_vec();
+    let r = SMOOTHING.len() as i64 / 2;
+    for &j in joints.iter().filter(|&&j| j < n) {
+        for f in 0..frames as i64 {
+            let q = src[f as usize * n + j];
+            let mut acc = DVec4::ZERO;
+            for (k, w) in SMOOTHING.iter().enumerate() {
+                let g = f + k as i64 - r;
+                if !(0..frames as i64).contains(&g) {
+                    continue;
+                }
+                let p = src[g as usize * n + j];
+                let p = if p.dot(q) < 0.0 { -p } else { p };
+                acc += DVec4::from(p) * *w;
+            }
+            out[f as usize * n + j] = DQuat::from_vec4(acc).normalize();
+        }
+    }
+    Clip::new(clip.fps(), n, clip.root_translation().to_vec(), out)
 }

@@ -13,37 +13,11 @@ use crate::data::tracks::track;
 use crate::error::Result;
 use crate::motion::{Clip, Skeleton};
 
-/// Frames on each side of the centred moving average that smooths the yaw correction: the
-/// correction follows the source's slow heading change (a turn), not the frame-to-frame sway of
-/// either body, which would swing the planted paws about the root and make them slide.
-pub const SMOOTH: usize = 10;
-
-/// `v` averaged over `±radius` neighbours, extended past its ends by point reflection (so a
-/// steady ramp stays exactly itself, ends included, and the first value is kept).
-fn smooth(v: &[f64], radius: usize) -> Vec<f64> {
-    let n = v.len() as i64;
-    if n < 2 {
-        return v.to_vec();
-    }
-    let at = |i: i64| -> f64 {
-        if i < 0 {
-            2.0 * v[0] - v[(-i).min(n - 1) as usize]
-        } else if i >= n {
-            2.0 * v[n as usize - 1] - v[(2 * (n - 1) - i).max(0) as usize]
-        } else {
-            v[i as usize]
-        }
-    };
-    let r = radius as i64;
-    (0..n)
-        .map(|i| (i - r..=i + r).map(at).sum::<f64>() / (2 * r + 1) as f64)
-        .collect()
-}
-
 /// `clip` (on `skeleton`) turned frame by frame so that its heading changes as `source`'s does
 /// (a [`track`]; frame `f` of the clip follows row `f`, the last row holding past its end): the
-/// root rotation gains a yaw of (source change − own change) since frame 0, smoothed over
-/// ±[`SMOOTH`] frames, and each root step is turned by that frame's yaw. Heights, limbs and the
+/// root rotation gains a yaw of (source change − own change) since frame 0, so the clip's heading
+/// is the source's exactly (the decoder's own heading comes out in steps of one latent frame, and
+/// a smoothed correction let those through), and each root step is turned by that frame's yaw. Heights, limbs and the
 /// clip's speed are kept.
 pub fn follow_heading(skeleton: &Skeleton, clip: &Clip, source: &[[f32; 4]]) -> Result<Clip> {
     follow(skeleton, clip, source, None)
@@ -75,13 +49,12 @@ fn follow(
     let joints = clip.joint_count();
     let s0 = first[2] as f64;
     let a0 = own.first().map_or(0.0, |r| r[2] as f64);
-    let raw: Vec<f64> = (0..frames)
+    let yaw: Vec<f64> = (0..frames)
         .map(|f| {
             let s = source[f.min(source.len() - 1)][2] as f64 - s0;
             s - (own[f][2] as f64 - a0)
         })
         .collect();
-    let yaw = smooth(&raw, SMOOTH);
     let root = clip.root_translation();
     let mut rotations = clip.rotations().to_vec();
     let mut positions = Vec::with_capacity(frames);
@@ -143,7 +116,7 @@ mod tests {
         let (skeleton, clip) = straight();
         let turned = follow_heading(&skeleton, &clip, &turning(1.5)).unwrap();
         let t = track(&skeleton, &turned).unwrap();
-        // A steady turn comes through the smoothing whole, ends included.
+        // A steady turn comes through whole, ends included.
         let mid = (t[30][2] - t[0][2]) as f64;
         assert!(
             (mid - 1.5 * 30.0 / 59.0).abs() < 1e-3,
