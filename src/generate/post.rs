@@ -162,6 +162,37 @@ pub fn resample_exact(clip: &Clip, fps: f64, frames: usize) -> Result<Clip> {
     Clip::new(fps, joints, root, rot)
 }
 
+/// Binomial weights of [`smooth_rotations`], over frames −2..=2 (at 20 fps: ±0.1 s).
+pub const SMOOTHING: [f64; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
+
+/// `clip` with the rotations of `joints` low-passed over time by [`SMOOTHING`] (each neighbour
+/// sign-aligned to the frame, the weighted sum renormalised; the window is cut at the ends). The
+/// decoder upsamples its latent by repeating each latent frame four times, and its output turns
+/// in steps at those boundaries; this takes the steps out and keeps slower motion.
+pub fn smooth_rotations(clip: &Clip, joints: &[usize]) -> Result<Clip> {
+    let (frames, n) = (clip.frames(), clip.joint_count());
+    let src = clip.rotations();
+    let mut out = src.to_vec();
+    let r = SMOOTHING.len() as i64 / 2;
+    for &j in joints.iter().filter(|&&j| j < n) {
+        for f in 0..frames as i64 {
+            let q = src[f as usize * n + j];
+            let mut acc = DVec4::ZERO;
+            for (k, w) in SMOOTHING.iter().enumerate() {
+                let g = f + k as i64 - r;
+                if !(0..frames as i64).contains(&g) {
+                    continue;
+                }
+                let p = src[g as usize * n + j];
+                let p = if p.dot(q) < 0.0 { -p } else { p };
+                acc += DVec4::from(p) * *w;
+            }
+            out[f as usize * n + j] = DQuat::from_vec4(acc).normalize();
+        }
+    }
+    Clip::new(clip.fps(), n, clip.root_translation().to_vec(), out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -215,35 +246,27 @@ mod tests {
         let (short, repeats) = fit_length(&skel, &clip, 10).unwrap();
         assert_eq!((short.frames(), repeats), (10, 0));
     }
-}
 
-/// Binomial weights of [`smooth_rotations`], over frames −2..=2 (at 20 fps: ±0.1 s).
-pub const SMOOTHING: [f64; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
-
-/// `clip` with the rotations of `joints` low-passed over time by [`SMOOTHING`] (each neighbour
-/// sign-aligned to the frame, the weighted sum renormalised; the window is cut at the ends). The
-/// decoder upsamples its latent by repeating each latent frame four times, and its output turns
-/// in steps at those boundaries; this takes the steps out and keeps slower motion.
-pub fn smooth_rotations(clip: &Clip, joints: &[usize]) -> Result<Clip> {
-    let (frames, n) = (clip.frames(), clip.joint_count());
-    let src = clip.rotations();
-    let mut out = src.to_vec();
-    let r = SMOOTHING.len() as i64 / 2;
-    for &j in joints.iter().filter(|&&j| j < n) {
-        for f in 0..frames as i64 {
-            let q = src[f as usize * n + j];
-            let mut acc = DVec4::ZERO;
-            for (k, w) in SMOOTHING.iter().enumerate() {
-                let g = f + k as i64 - r;
-                if !(0..frames as i64).contains(&g) {
-                    continue;
-                }
-                let p = src[g as usize * n + j];
-                let p = if p.dot(q) < 0.0 { -p } else { p };
-                acc += DVec4::from(p) * *w;
+    #[test]
+    fn smoothing_removes_a_step_and_keeps_a_steady_turn() {
+        use glam::DQuat;
+        let n = 12;
+        let step: Vec<DQuat> = (0..n)
+            .map(|f| DQuat::from_rotation_y(if f < 6 { 0.0 } else { 0.4 }))
+            .collect();
+        let ramp: Vec<DQuat> = (0..n)
+            .map(|f| DQuat::from_rotation_y(0.05 * f as f64))
+            .collect();
+        for (rot, steady) in [(step, false), (ramp, true)] {
+            let clip = Clip::new(20.0, 1, vec![DVec3::ZERO; n], rot.clone()).unwrap();
+            let out = smooth_rotations(&clip, &[0]).unwrap();
+            let angle = |q: DQuat| q.to_axis_angle().1 * q.to_axis_angle().0.y.signum();
+            let jump = (angle(out.rotations()[6]) - angle(out.rotations()[5])).abs();
+            if steady {
+                assert!((angle(out.rotations()[6]) - 0.3).abs() < 1e-9);
+            } else {
+                assert!(jump < 0.2, "a 0.4 rad step stays {jump} rad");
             }
-            out[f as usize * n + j] = DQuat::from_vec4(acc).normalize();
         }
     }
-    Clip::new(clip.fps(), n, clip.root_translation().to_vec(), out)
 }
