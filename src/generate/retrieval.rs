@@ -235,24 +235,22 @@ impl Library {
     }
 
     /// The root track of entry `i` from frame `start`, `(x, z, heading, height)` per frame (see
-    /// [`crate::data::canonical::track`]), if the library has tracks.
+    /// [`crate::data::tracks::track`]), if the library has tracks.
     pub fn track(&self, i: usize, start: usize) -> Option<Vec<[f32; 4]>> {
-        let e = &self.entries[i];
-        let t = e.track.filter(|_| !self.tracks.is_empty())?;
-        let rows = &self.tracks[(t + start.min(e.frames)) * 4..(t + e.frames) * 4];
-        Some(
-            rows.chunks_exact(4)
-                .map(|r| [r[0], r[1], r[2], r[3]])
-                .collect(),
-        )
+        self.rows(&self.tracks, i, start)
     }
 
     /// The limb-end heights of entry `i` from frame `start` (see
     /// [`crate::data::tracks::limb_heights`]), if the library has them.
     pub fn limbs(&self, i: usize, start: usize) -> Option<Vec<[f32; 4]>> {
+        self.rows(&self.limbs, i, start)
+    }
+
+    /// Entry `i`'s rows of a per-frame table of 4 columns, from frame `start`.
+    fn rows(&self, table: &[f32], i: usize, start: usize) -> Option<Vec<[f32; 4]>> {
         let e = &self.entries[i];
-        let t = e.track.filter(|_| !self.limbs.is_empty())?;
-        let rows = &self.limbs[(t + start.min(e.frames)) * 4..(t + e.frames) * 4];
+        let t = e.track.filter(|_| !table.is_empty())?;
+        let rows = &table[(t + start.min(e.frames)) * 4..(t + e.frames) * 4];
         Some(
             rows.chunks_exact(4)
                 .map(|r| [r[0], r[1], r[2], r[3]])

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use super::util::{build_dataset, data_dir, have_text_model, omg_threads, scratch, text};
+use super::util::{omg_threads, real_dataset, text};
 
 fn eval(data: &Path, out: &Path, threads: usize) -> serde_json::Value {
     let r = omg_threads(
@@ -33,13 +33,9 @@ fn eval(data: &Path, out: &Path, threads: usize) -> serde_json::Value {
 
 #[test]
 fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
-    let Some(shared) = data_dir() else { return };
-    if !have_text_model() {
+    let Some((dir, data)) = real_dataset() else {
         return;
-    }
-    let dir = scratch();
-    let data = dir.path().join("ds");
-    build_dataset(&shared, &data, 2);
+    };
     let a = eval(&data, &dir.path().join("a"), 2);
     let tables = a["protocols"].as_array().unwrap();
     assert_eq!(tables.len(), 2);

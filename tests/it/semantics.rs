@@ -3,17 +3,13 @@
 //! (lie down, sit, turns), so a pass means what it says; the same run gives the same verdicts.
 //! Needs the real data and the text model.
 
-use super::util::{build_dataset, data_dir, have_text_model, omg, scratch, text};
+use super::util::{omg, real_dataset, text};
 
 #[test]
 fn semantic_suite_reports_every_case_and_its_checks_hold_on_real_motion() {
-    let Some(shared) = data_dir() else { return };
-    if !have_text_model() {
+    let Some((dir, data)) = real_dataset() else {
         return;
-    }
-    let dir = scratch();
-    let data = dir.path().join("ds");
-    build_dataset(&shared, &data, 2);
+    };
     let run = |out: &str| {
         let out = dir.path().join(out);
         let r = omg(&[

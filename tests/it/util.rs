@@ -50,6 +50,19 @@ pub fn build_dataset(shared: &Path, out: &Path, threads: usize) {
     assert!(run.status.success(), "{}", text(&run));
 }
 
+/// A scratch folder holding the real dataset as `ds/` (built on 2 threads), for tests that also
+/// need the text model; `None` (the test returns) when the data or the text model is missing.
+pub fn real_dataset() -> Option<(tempfile::TempDir, PathBuf)> {
+    let shared = data_dir()?;
+    if !have_text_model() {
+        return None;
+    }
+    let dir = scratch();
+    let data = dir.path().join("ds");
+    build_dataset(&shared, &data, 2);
+    Some((dir, data))
+}
+
 /// Stdout and stderr of `out` as one string, for assertion messages.
 pub fn text(out: &Output) -> String {
     format!(
