@@ -103,6 +103,17 @@ pub struct Dataset {
 }
 
 impl Dataset {
+    /// The index and the motion of domain `name` (`animal`, `human`), or an error saying the
+    /// dataset lacks it.
+    pub fn domain(&self, name: &str) -> Result<(&DomainIndex, &Domain)> {
+        match (self.index.domains.get(name), self.domains.get(name)) {
+            (Some(index), Some(domain)) => Ok((index, domain)),
+            _ => Err(Error::Argument(format!(
+                "the dataset has no '{name}' domain (rebuild it with `omg data build`)"
+            ))),
+        }
+    }
+
     /// The window with `id`, as a re-centred clip of its own, with its skeleton and entry.
     pub fn window(&self, id: &str) -> Result<(&Skeleton, Clip, &WindowEntry)> {
         let domain_name = id.split('/').next().unwrap_or_default();

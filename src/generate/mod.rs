@@ -196,23 +196,20 @@ pub fn generate(
     let net = &ck.net;
     let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), &dev).map_err(ce)?;
     let fz = ck.config.model.latent_dim;
-    // The source's root track (x, z, heading per 20 fps frame), and whether its path is the
-    // clip's own (an animal window) rather than another body's (human motion).
-    let mut heading_of = None;
-    let mut limbs_of = None;
-    let mut own_path = false;
-    let (z_a, frames, source) = match &req.motion {
+    let (z_a, frames, source, transfer) = match &req.motion {
         Motion::TextOnly => {
             let l = want.div_ceil(POOL);
             let z = rollout(ck, &text, l, req.seed)?;
             let reason = "text-only requested".to_string();
-            (z, want, Source::TextOnly { reason })
+            (z, want, Source::TextOnly { reason }, Transfer::None)
         }
         Motion::Library => match libraries(ck, human_text, want, req.seed) {
             Ok((which, c)) => {
-                let (lib, from_animal) = match which {
-                    Which::Human => (&ck.library, false),
-                    Which::Animal => (&ck.animal_library, true),
+                let from_animal = which == Which::Animal;
+                let lib = if from_animal {
+                    &ck.animal_library
+                } else {
+                    &ck.library
                 };
                 let (start, l) = (c.start, c.latent_frames);
                 let entry = &lib.entries[c.pick.entry];
@@ -220,15 +217,12 @@ pub fn generate(
                     lib.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
                 let z = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
                 // An animal window's E_a latent is decoded as it is; a human one is translated.
-                heading_of = lib.track(c.pick.entry, start * POOL);
-                if !from_animal {
-                    limbs_of = lib.limbs(c.pick.entry, start * POOL);
-                }
-                own_path = from_animal;
-                let z = if from_animal {
-                    z
+                let track = lib.track(c.pick.entry, start * POOL);
+                let (z, transfer) = if from_animal {
+                    (z, Transfer::Animal { track })
                 } else {
-                    translate(ck, &text, &z)?
+                    let limbs = lib.limbs(c.pick.entry, start * POOL);
+                    (translate(ck, &text, &z)?, Transfer::Human { track, limbs })
                 };
                 let (id, caption, similarity, rank) =
                     (entry.id.clone(), c.pick.caption, c.pick.similarity, c.rank);
@@ -251,7 +245,7 @@ pub fn generate(
                     }
                 };
                 let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
-                (z, valid.min(want).max(1), source)
+                (z, valid.min(want).max(1), source, transfer)
             }
             Err(best) => {
                 let l = want.div_ceil(POOL);
@@ -263,7 +257,7 @@ pub fn generate(
                     ),
                     None => "the library is empty".into(),
                 };
-                (z, want, Source::TextOnly { reason })
+                (z, want, Source::TextOnly { reason }, Transfer::None)
             }
         },
         Motion::Clip(clip, path) => {
@@ -282,32 +276,16 @@ pub fn generate(
             let c = net.human.ae.encode_offsets(&offsets).map_err(ce)?;
             let (z_h, _) = net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
             let z = translate(ck, &text, &z_h)?;
-            heading_of = tracks::track(&ck.human.skeleton, clip);
             let h = canonical::standing_height(&ck.human.skeleton);
-            limbs_of = Some(tracks::limb_heights(&ck.human.skeleton, clip, h));
-            (z, frames, Source::File { path: path.clone() })
+            let transfer = Transfer::Human {
+                track: tracks::track(&ck.human.skeleton, clip),
+                limbs: Some(tracks::limb_heights(&ck.human.skeleton, clip, h)),
+            };
+            (z, frames, Source::File { path: path.clone() }, transfer)
         }
     };
-    let joints: Vec<usize> = (0..skeleton.len()).collect();
-    let mut clip = post::smooth_rotations(&decode(ck, &skeleton, &z_a, frames)?, &joints)?;
-    if let Some(source) = limbs_of.filter(|l| !l.is_empty()) {
-        let n = source.len().min(frames);
-        let legs = [
-            canonical::standing_height(&skeleton),
-            shoulder_height(&skeleton),
-        ];
-        clip = limbs::raise(&skeleton, &clip, &limbs::lifts(&source[..n], legs))?;
-    }
-    if let Some(track) = heading_of.filter(|t| !t.is_empty()) {
-        clip = if own_path {
-            // The window's path, scaled from the captured animal's size to the species'.
-            let scale = canonical::standing_height(&skeleton)
-                / canonical::standing_height(&ck.animal.skeleton);
-            root::follow_track(&skeleton, &clip, &track, scale)?
-        } else {
-            root::follow_heading(&skeleton, &clip, &track)?
-        };
-    }
+    let clip = post::smooth_rotations(&decode(ck, &skeleton, &z_a, frames)?)?;
+    let clip = transfer.apply(ck, &skeleton, &clip, frames)?;
     let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     let mut clip = post::ground(&skeleton, &clip);
@@ -323,6 +301,65 @@ pub fn generate(
         source,
         repeats,
     })
+}
+
+/// What generation puts back on the decoded clip from its source (tracks at 20 fps, see
+/// [`tracks`]).
+enum Transfer {
+    /// Nothing: the text-only rollout.
+    None,
+    /// Human motion: its heading, and the lift of one raised hand or foot.
+    Human {
+        /// Its root track.
+        track: Option<Vec<[f32; 4]>>,
+        /// Its limb-end heights.
+        limbs: Option<Vec<[f32; 4]>>,
+    },
+    /// The animal window the clip was decoded from: its real path, height and heading.
+    Animal {
+        /// Its root track.
+        track: Option<Vec<[f32; 4]>>,
+    },
+}
+
+impl Transfer {
+    /// `clip` (the first `frames` decoded frames on `skeleton`) with the transfer applied.
+    fn apply(
+        self,
+        ck: &Checkpoint,
+        skeleton: &Skeleton,
+        clip: &Clip,
+        frames: usize,
+    ) -> Result<Clip> {
+        let nonempty = |t: Option<Vec<[f32; 4]>>| t.filter(|t| !t.is_empty());
+        match self {
+            Transfer::None => Ok(clip.clone()),
+            Transfer::Human { track, limbs } => {
+                let mut clip = clip.clone();
+                if let Some(source) = nonempty(limbs) {
+                    let n = source.len().min(frames);
+                    let legs = [
+                        canonical::standing_height(skeleton),
+                        shoulder_height(skeleton),
+                    ];
+                    clip = limbs::raise(skeleton, &clip, &limbs::lifts(&source[..n], legs))?;
+                }
+                match nonempty(track) {
+                    Some(track) => root::follow_heading(skeleton, &clip, &track),
+                    None => Ok(clip),
+                }
+            }
+            Transfer::Animal { track } => match nonempty(track) {
+                Some(track) => {
+                    // The window's path, scaled from the captured animal's size to the species'.
+                    let scale = canonical::standing_height(skeleton)
+                        / canonical::standing_height(&ck.animal.skeleton);
+                    root::follow_track(skeleton, clip, &track, scale)
+                }
+                None => Ok(clip.clone()),
+            },
+        }
+    }
 }
 
 /// Which library a generation draws on.

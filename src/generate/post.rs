@@ -165,16 +165,16 @@ pub fn resample_exact(clip: &Clip, fps: f64, frames: usize) -> Result<Clip> {
 /// Binomial weights of [`smooth_rotations`], over frames −2..=2 (at 20 fps: ±0.1 s).
 pub const SMOOTHING: [f64; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
 
-/// `clip` with the rotations of `joints` low-passed over time by [`SMOOTHING`] (each neighbour
+/// `clip` with every joint's rotation low-passed over time by [`SMOOTHING`] (each neighbour
 /// sign-aligned to the frame, the weighted sum renormalised; the window is cut at the ends). The
 /// decoder upsamples its latent by repeating each latent frame four times, and its output turns
 /// in steps at those boundaries; this takes the steps out and keeps slower motion.
-pub fn smooth_rotations(clip: &Clip, joints: &[usize]) -> Result<Clip> {
+pub fn smooth_rotations(clip: &Clip) -> Result<Clip> {
     let (frames, n) = (clip.frames(), clip.joint_count());
     let src = clip.rotations();
     let mut out = src.to_vec();
     let r = SMOOTHING.len() as i64 / 2;
-    for &j in joints.iter().filter(|&&j| j < n) {
+    for j in 0..n {
         for f in 0..frames as i64 {
             let q = src[f as usize * n + j];
             let mut acc = DVec4::ZERO;
@@ -259,7 +259,7 @@ mod tests {
             .collect();
         for (rot, steady) in [(step, false), (ramp, true)] {
             let clip = Clip::new(20.0, 1, vec![DVec3::ZERO; n], rot.clone()).unwrap();
-            let out = smooth_rotations(&clip, &[0]).unwrap();
+            let out = smooth_rotations(&clip).unwrap();
             let angle = |q: DQuat| q.to_axis_angle().1 * q.to_axis_angle().0.y.signum();
             let jump = (angle(out.rotations()[6]) - angle(out.rotations()[5])).abs();
             if steady {

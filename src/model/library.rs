@@ -68,12 +68,7 @@ pub fn write(
     encoder: &mut CachedEncoder,
     dir: &Path,
 ) -> Result<usize> {
-    let index = dataset.index.domains.get(domain).ok_or_else(|| {
-        Error::Argument(format!(
-            "the dataset has no '{domain}' domain (rebuild it with `omg data build`)"
-        ))
-    })?;
-    let data = &dataset.domains[domain];
+    let (index, data) = dataset.domain(domain)?;
     let ae = if domain == "human" {
         &net.human.ae
     } else {

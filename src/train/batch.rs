@@ -34,12 +34,7 @@ pub fn windows(
     split: &str,
     texts: &mut Vec<String>,
 ) -> OmgResult<Windows> {
-    let index = dataset.index.domains.get(domain).ok_or_else(|| {
-        Error::Argument(format!(
-            "the dataset has no '{domain}' domain (rebuild it with `omg data build`)"
-        ))
-    })?;
-    let d = &dataset.domains[domain];
+    let (index, d) = dataset.domain(domain)?;
     let skeleton = &d.skeleton.skeleton;
     let slots = skeleton.len() + 1;
     let (mut features, mut lengths, mut captions) = (Vec::new(), Vec::new(), Vec::new());

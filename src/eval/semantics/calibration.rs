@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::data::canonical;
 use crate::data::store::Dataset;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 use super::checks::{judge, measure, Expect, Side};
 
@@ -46,9 +46,7 @@ fn sets() -> Vec<(Expect, Vec<&'static str>, bool)> {
 
 /// Every check of [`sets`] on the `animal` windows of `dataset` (all splits).
 pub fn calibrate(dataset: &Dataset) -> Result<Vec<Calibration>> {
-    let missing = || Error::Argument("the dataset has no 'animal' domain".into());
-    let index = dataset.index.domains.get("animal").ok_or_else(missing)?;
-    let domain = dataset.domains.get("animal").ok_or_else(missing)?;
+    let (index, domain) = dataset.domain("animal")?;
     let skeleton = &domain.skeleton.skeleton;
     let mut measured = Vec::new();
     for w in &index.windows {
