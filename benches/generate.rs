@@ -10,6 +10,7 @@ use std::time::Instant;
 use omg::batch::jobs;
 use omg::batch::run::{self, Event, Options};
 use omg::generate::checkpoint::Checkpoint;
+use omg::generate::retrieval::Query;
 use omg::generate::{self, Motion, Request};
 use omg::io::{self, ExportOptions, Format};
 use omg::motion::fk;
@@ -64,7 +65,7 @@ fn main() {
     let g = generate::generate(&ck, &req, &e[0], &e[1]).expect("generate");
     let opts = ExportOptions::default();
     let t_text = time(5, embed);
-    let t_rank = time(5, || ck.library.rank(&e[1], 120));
+    let t_rank = time(5, || ck.library.rank(&Query::new(&e[1], &req.prompt), 120));
     let t_gen = time(5, || {
         generate::generate(&ck, &req, &e[0], &e[1]).expect("generate")
     });

@@ -18,6 +18,7 @@ use crate::data::store::Dataset;
 use crate::error::ce;
 use crate::error::Result;
 use crate::generate::checkpoint::Checkpoint;
+use crate::generate::retrieval::Query;
 use crate::generate::{self, Motion, Request};
 use crate::motion::{Clip, Skeleton};
 use crate::rng::Rng;
@@ -262,8 +263,8 @@ fn motion_of(
             Ok(stored(f, p))
         }
         System::HumanSource(ck) => {
-            let (features, fell_back) =
-                sources.human_motion(ck, &item.human_embedding, item.frames, seed)?;
+            let query = Query::new(&item.human_embedding, &item.text);
+            let (features, fell_back) = sources.human_motion(ck, &query, item.frames, seed)?;
             Ok(Sampled {
                 features,
                 physical: Physical::default(),

@@ -7,6 +7,7 @@ use crate::data::canonical;
 use crate::data::store::Dataset;
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
+use crate::generate::retrieval::Query;
 use crate::model::autoencoder::POOL;
 
 use super::features::{motion_features, physical, Physical, DIM};
@@ -87,14 +88,14 @@ impl<'a> Sources<'a> {
         (&self.features[i], self.physical[i])
     }
 
-    /// Evaluator features of the human motion `ck`'s library gives a prompt whose human version
-    /// embeds as `query`, for `frames` frames (20 fps) under `seed`: the part of the window that
+    /// Evaluator features of the human motion `ck`'s library gives `query` (a prompt's human
+    /// version), for `frames` frames (20 fps) under `seed`: the part of the window that
     /// generation translates. When no window fits well enough (generation falls back to the
     /// text-only rollout) the best-ranked window from its start, and `true`.
     pub fn human_motion(
         &self,
         ck: &Checkpoint,
-        query: &[f32],
+        query: &Query,
         frames: usize,
         seed: u64,
     ) -> Result<(Vec<[f32; DIM]>, bool)> {

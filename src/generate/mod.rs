@@ -37,6 +37,7 @@ use crate::species::{shoulder_height, Species};
 use crate::text::prompt;
 
 use checkpoint::Checkpoint;
+use retrieval::Query;
 
 /// Longest allowed clip, seconds.
 pub const MAX_SECONDS: f64 = 600.0;
@@ -203,7 +204,7 @@ pub fn generate(
             let reason = "text-only requested".to_string();
             (z, want, Source::TextOnly { reason }, Transfer::None)
         }
-        Motion::Library => match libraries(ck, human_text, want, req.seed) {
+        Motion::Library => match libraries(ck, &Query::new(human_text, &req.prompt), want, req.seed) {
             Ok((which, c)) => {
                 let from_animal = which == Which::Animal;
                 let lib = if from_animal {
@@ -252,7 +253,7 @@ pub fn generate(
                 let z = rollout(ck, &text, l, req.seed)?;
                 let reason = match best {
                     Some(b) => format!(
-                        "no library motion fits (best similarity {b:.3} < {})",
+                        "no library motion fits (best fit {b:.3} < {})",
                         retrieval::MIN_SIMILARITY
                     ),
                     None => "the library is empty".into(),
@@ -371,13 +372,13 @@ pub enum Which {
     Animal,
 }
 
-/// The library motion for a prompt whose human version embeds as `query`: the animal library's
-/// choice when its best caption fits at least as well as the human library's (real animal
-/// motion beats translated human motion for what the animal data shows), else the human one.
-/// `Err` carries the best similarity of either when neither fits ([`retrieval::MIN_SIMILARITY`]).
+/// The library motion for `query`: the animal library's choice when its best caption scores at
+/// least as well as the human library's (real animal motion beats translated human motion for
+/// what the animal data shows), else the human one. `Err` carries the best fit of either when
+/// neither fits ([`retrieval::MIN_SIMILARITY`]).
 pub fn libraries(
     ck: &Checkpoint,
-    query: &[f32],
+    query: &Query,
     frames: usize,
     seed: u64,
 ) -> std::result::Result<(Which, retrieval::Choice), Option<f32>> {

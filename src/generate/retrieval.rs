@@ -9,6 +9,7 @@ use candle_core::Device;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
 use crate::model::library::Entry;
+use crate::text::cues::{cues, Cues};
 
 /// How many of the best matches a seed chooses among.
 pub const TOP_K: usize = 4;
@@ -22,10 +23,76 @@ pub const MIN_SIMILARITY: f32 = 0.55;
 /// Matches further than this below the best are not among the seed's choices.
 pub const CLOSE: f32 = 0.1;
 
+/// Score added when a caption names an action the prompt names ([`crate::text::cues`]); it
+/// counts toward [`MIN_SIMILARITY`]: "lowers its head" scores 0.43 against "bows down".
+pub const AGREE: f32 = 0.15;
+
+/// Score taken off per action the prompt names and a caption does not, and when the two name
+/// different sides (which also forfeits [`AGREE`]): with the agreement it forgoes, a caption
+/// that misses ranks 0.3 below one that agrees, far beyond [`CLOSE`]. It ranks, and never
+/// sends a prompt to the text-only rollout.
+pub const MISS: f32 = 0.15;
+
+/// Score taken off per action a caption names and the prompt does not (when the prompt names
+/// any): a plain walk is a better "walks" than "walks, stands still, then turns right".
+pub const EXTRA: f32 = 0.05;
+
+/// What a library is searched with: the prompt's human version as embedded, and its action cues.
+#[derive(Clone, Copy, Debug)]
+pub struct Query<'a> {
+    /// The embedding, a unit vector.
+    pub embedding: &'a [f32],
+    /// The prompt's cues.
+    pub cues: Cues,
+}
+
+impl<'a> Query<'a> {
+    /// The query for `text` embedded as `embedding`.
+    pub fn new(embedding: &'a [f32], text: &str) -> Query<'a> {
+        Query {
+            embedding,
+            cues: cues(text),
+        }
+    }
+
+    /// A query without cues (ranked by the embedding alone).
+    pub fn dense(embedding: &'a [f32]) -> Query<'a> {
+        Query {
+            embedding,
+            cues: Cues::default(),
+        }
+    }
+
+    /// (the score a caption with `caption` cues and cosine `similarity` ranks by, the part that
+    /// counts toward [`MIN_SIMILARITY`]).
+    fn score(&self, similarity: f32, caption: &Cues) -> (f32, f32) {
+        let p = &self.cues;
+        let conflict = p.side_conflicts(caption);
+        let agree = if p.shared(caption) > 0 && !conflict {
+            AGREE
+        } else {
+            0.0
+        };
+        let mut miss = MISS * p.missing_from(caption) as f32;
+        if conflict {
+            miss += MISS;
+        }
+        let extra = if p.actions().next().is_some() {
+            EXTRA * caption.missing_from(p) as f32
+        } else {
+            0.0
+        };
+        let fit = similarity + agree;
+        (fit - miss - extra, fit)
+    }
+}
+
 /// One motion library of a checkpoint (human or animal).
 pub struct Library {
     /// Windows with their captions.
     pub entries: Vec<Entry>,
+    /// Each entry's captions' cues, in [`Entry::captions`] order.
+    cues: Vec<Vec<Cues>>,
     /// Caption embeddings, `captions × dim`, row-major.
     embeddings: Vec<f32>,
     /// Width of an embedding.
@@ -49,6 +116,10 @@ pub struct Match {
     pub caption: String,
     /// Cosine similarity of that caption to the query.
     pub similarity: f32,
+    /// The similarity with the cues' agreement ([`AGREE`]), held against [`MIN_SIMILARITY`].
+    pub fit: f32,
+    /// The score it ranks by: `fit` less the cues' disagreements ([`MISS`], [`EXTRA`]).
+    pub score: f32,
 }
 
 /// The library window a prompt's seed picks, and the part of it used.
@@ -62,34 +133,40 @@ pub struct Choice {
     pub start: usize,
     /// Latent frames used.
     pub latent_frames: usize,
-    /// Similarity of the best match (rank 0), to compare libraries by.
+    /// Ranking score of the best match (rank 0), to compare libraries by.
     pub best: f32,
 }
 
 impl Library {
-    /// The window for a prompt whose human version embeds as `query` (a unit vector), wanting
-    /// `frames` frames (20 fps; [`Library::rank`] prefers windows that long): seeds 0..k pick the k close matches (at most [`TOP_K`],
-    /// each within [`CLOSE`] of the best and at least [`MIN_SIMILARITY`]) in order, seed 0 the
+    /// The window for `query`, wanting `frames` frames (20 fps; [`Library::rank`] prefers
+    /// windows that long): seeds 0..k pick the k close matches (at most [`TOP_K`], each scoring
+    /// within [`CLOSE`] of the best and fitting at least [`MIN_SIMILARITY`]) in order, seed 0 the
     /// best; seeds from k on also start at a seeded latent frame when the window is long enough.
-    /// `Err` carries the best similarity when nothing fits (`None` for an empty library).
+    /// `Err` carries the best fit when nothing fits (`None` for an empty library).
     pub fn choose(
         &self,
-        query: &[f32],
+        query: &Query,
         frames: usize,
         seed: u64,
     ) -> std::result::Result<Choice, Option<f32>> {
         let ranked = self.rank(query, frames);
-        let best = match ranked.first() {
-            Some(b) if b.similarity >= MIN_SIMILARITY => b.similarity,
-            b => return Err(b.map(|b| b.similarity)),
+        let Some(first) = ranked.first() else {
+            return Err(None);
         };
-        let k = ranked
+        let fits = |m: &&Match| m.fit >= MIN_SIMILARITY;
+        let Some(top) = ranked.iter().find(fits) else {
+            return Err(Some(ranked.iter().map(|m| m.fit).fold(first.fit, f32::max)));
+        };
+        let best = top.score;
+        let close: Vec<&Match> = ranked
             .iter()
+            .filter(fits)
             .take(TOP_K)
-            .take_while(|m| m.similarity >= MIN_SIMILARITY && m.similarity >= best - CLOSE)
-            .count();
+            .take_while(|m| m.score >= best - CLOSE)
+            .collect();
+        let k = close.len();
         let rank = (seed % k as u64) as usize;
-        let pick = ranked[rank].clone();
+        let pick = close[rank].clone();
         let available = self.entries[pick.entry].latent_frames;
         let used = available.min(frames.div_ceil(POOL));
         let start = if seed >= k as u64 {
@@ -110,6 +187,7 @@ impl Library {
     pub fn empty(latent_dim: usize) -> Library {
         Library {
             entries: Vec::new(),
+            cues: Vec::new(),
             embeddings: Vec::new(),
             dim: 0,
             latents: Vec::new(),
@@ -185,8 +263,13 @@ impl Library {
                 ));
             }
         }
+        let cues = entries
+            .iter()
+            .map(|e| e.captions.iter().map(|c| cues(c)).collect())
+            .collect();
         Ok(Library {
             entries,
+            cues,
             embeddings,
             dim: edims[1],
             latents,
@@ -196,37 +279,40 @@ impl Library {
         })
     }
 
-    /// Every entry ranked by the similarity of its best caption to `query` (a unit vector),
-    /// best first; ties keep library order. Entries shorter than `frames` (20 fps) lose
-    /// 0.1 × the missing fraction, so long enough motions win over equally fitting short ones.
-    pub fn rank(&self, query: &[f32], frames: usize) -> Vec<Match> {
-        let mut out: Vec<(f32, Match)> = self
+    /// Every entry ranked by the score of its best caption against `query` (cosine similarity
+    /// with the cues weighed in, see [`Query`]), best first; ties keep library order. Entries
+    /// shorter than `frames` (20 fps) lose 0.1 × the missing fraction, so long enough motions
+    /// win over equally fitting short ones.
+    pub fn rank(&self, query: &Query, frames: usize) -> Vec<Match> {
+        let mut out: Vec<Match> = self
             .entries
             .iter()
             .enumerate()
             .filter_map(|(i, e)| {
-                let (row, sim) = e
-                    .rows
-                    .iter()
-                    .map(|&r| (r, self.similarity(r, query)))
-                    .fold(None, |best: Option<(usize, f32)>, (r, s)| match best {
-                        Some((_, b)) if b >= s => best,
-                        _ => Some((r, s)),
-                    })?;
-                let caption = e.captions[e.rows.iter().position(|&r| r == row)?].clone();
                 let short = frames.saturating_sub(e.frames) as f32 / frames.max(1) as f32;
-                Some((
-                    sim - 0.1 * short,
-                    Match {
-                        entry: i,
-                        caption,
-                        similarity: sim,
-                    },
-                ))
+                e.rows
+                    .iter()
+                    .zip(&e.captions)
+                    .zip(&self.cues[i])
+                    .map(|((&r, caption), c)| {
+                        let similarity = self.similarity(r, query.embedding);
+                        let (score, fit) = query.score(similarity, c);
+                        Match {
+                            entry: i,
+                            caption: caption.clone(),
+                            similarity,
+                            fit,
+                            score: score - 0.1 * short,
+                        }
+                    })
+                    .fold(None, |best: Option<Match>, m| match best {
+                        Some(b) if b.score >= m.score => Some(b),
+                        _ => Some(m),
+                    })
             })
             .collect();
-        out.sort_by(|a, b| b.0.total_cmp(&a.0));
-        out.into_iter().map(|(_, m)| m).collect()
+        out.sort_by(|a, b| b.score.total_cmp(&a.score));
+        out
     }
 
     fn similarity(&self, row: usize, query: &[f32]) -> f32 {
@@ -273,25 +359,36 @@ mod tests {
     /// A library of one caption per window, with the given similarities to the query (1, 0)
     /// and lengths in frames.
     fn library(windows: &[(f32, usize)]) -> Library {
+        captioned(windows, &[])
+    }
+
+    /// [`library`] with the first windows' captions given.
+    fn captioned(windows: &[(f32, usize)], captions: &[&str]) -> Library {
         let mut embeddings = Vec::new();
         let mut entries = Vec::new();
         let mut offset = 0;
         for (i, &(sim, frames)) in windows.iter().enumerate() {
             embeddings.extend([sim, (1.0 - sim * sim).sqrt()]);
+            let caption = captions.get(i).map_or(format!("caption {i}"), |c| c.to_string());
             let latent_frames = frames.div_ceil(POOL);
             entries.push(Entry {
                 id: format!("human/w{i}/0000"),
                 frames,
                 offset,
                 latent_frames,
-                captions: vec![format!("caption {i}")],
+                captions: vec![caption],
                 rows: vec![i],
                 track: None,
             });
             offset += latent_frames;
         }
+        let cues = entries
+            .iter()
+            .map(|e| e.captions.iter().map(|c| cues(c)).collect())
+            .collect();
         Library {
             entries,
+            cues,
             embeddings,
             dim: 2,
             latents: vec![0.0; offset * 7],
@@ -301,7 +398,10 @@ mod tests {
         }
     }
 
-    const QUERY: [f32; 2] = [1.0, 0.0];
+    const QUERY: Query = Query {
+        embedding: &[1.0, 0.0],
+        cues: Cues::NONE,
+    };
 
     #[test]
     fn seeds_cycle_through_the_close_matches_then_shift_the_start() {
@@ -336,5 +436,34 @@ mod tests {
         // A short window uses all its latent frames.
         let c = lib.choose(&QUERY, 160, 0).unwrap();
         assert_eq!((c.pick.entry, c.latent_frames), (1, 40));
+    }
+
+    #[test]
+    fn cues_rank_past_the_embedding_but_never_reject() {
+        let lib = captioned(
+            &[(0.9, 120), (0.8, 120), (0.7, 120)],
+            &[
+                "a dog turns to the right",
+                "a dog turns to the left",
+                "a dog walks along, then stays standing",
+            ],
+        );
+        let query = |text| Query::new(&[1.0, 0.0], text);
+        // The side decides between two turns; the one naming the other side is no seed's choice.
+        let left = query("a cat makes a left turn");
+        for seed in 0..4 {
+            assert_eq!(lib.choose(&left, 40, seed).unwrap().pick.entry, 1);
+        }
+        // Agreement lifts a caption the embedding alone leaves below the threshold.
+        let low = captioned(&[(0.5, 120), (0.45, 120)], &["a dog walks", "a human bows down"]);
+        let graze = query("a goat lowers its head to graze");
+        assert_eq!(low.choose(&Query::dense(&[1.0, 0.0]), 40, 0), Err(Some(0.5)));
+        let head = low.choose(&graze, 40, 0).unwrap();
+        assert_eq!(head.pick.entry, 1);
+        assert!((head.pick.fit - (0.45 + AGREE)).abs() < 1e-6);
+        // Disagreement reorders but sends nothing to the text-only rollout.
+        let sit = lib.choose(&query("a dog sits down"), 40, 0).unwrap();
+        assert_eq!((sit.pick.entry, sit.pick.similarity), (0, 0.9));
+        assert!(sit.pick.score < sit.pick.fit);
     }
 }

@@ -2,6 +2,7 @@
 //! understanding (subjects, human ↔ animal rewriting).
 
 pub mod cache;
+pub mod cues;
 pub mod encoder;
 pub mod prompt;
 pub mod words;
