@@ -48,7 +48,7 @@ pub fn track(skeleton: &Skeleton, clip: &Clip) -> Option<Vec<[f32; 4]>> {
 }
 
 /// `a` wrapped into `(−π, π]`.
-fn wrap(a: f64) -> f64 {
+pub fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     let mut a = a % t;
     if a > std::f64::consts::PI {

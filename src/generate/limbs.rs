@@ -165,21 +165,8 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
                 continue;
             };
             let axis = right * leg.swing;
-            let base = swung(skeleton, &w, leg, axis, 0.0).0;
-            let (mut lo, mut hi) = (0.0, 1.6);
-            if swung(skeleton, &w, leg, axis, hi).0 - base < want[k] {
-                lo = hi;
-            } else {
-                for _ in 0..24 {
-                    let mid = 0.5 * (lo + hi);
-                    if swung(skeleton, &w, leg, axis, mid).0 - base < want[k] {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-            }
-            let (_, q_up, q_low) = swung(skeleton, &w, leg, axis, lo);
+            let angle = reach(|a| swung(skeleton, &w, leg, axis, a).0, want[k]);
+            let (_, q_up, q_low) = swung(skeleton, &w, leg, axis, angle);
             rotations[f * joints + leg.upper.0] = q_up;
             rotations[f * joints + leg.lower.0] = q_low;
         }
@@ -190,6 +177,41 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
         clip.root_translation().to_vec(),
         rotations,
     )
+}
+
+/// Widest swing tried, radians.
+const MAX_SWING: f64 = 1.6;
+
+/// The smallest swing angle in `[0, MAX_SWING]` at which `height(angle)` rises `want` above
+/// `height(0)`: scanned in steps of 0.05 rad, then bisected inside the first step that gets
+/// there; the angle of the highest rise when none does (a folded leg's tip rises and falls
+/// again as it swings on, so the widest swing is not the highest).
+fn reach(height: impl Fn(f64) -> f64, want: f64) -> f64 {
+    const STEPS: usize = 32;
+    let base = height(0.0);
+    let (mut best, mut best_angle) = (0.0, 0.0);
+    let mut prev = 0.0;
+    for k in 1..=STEPS {
+        let a = MAX_SWING * k as f64 / STEPS as f64;
+        let rise = height(a) - base;
+        if rise >= want {
+            let (mut lo, mut hi) = (prev, a);
+            for _ in 0..20 {
+                let mid = 0.5 * (lo + hi);
+                if height(mid) - base < want {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return hi;
+        }
+        if rise > best {
+            (best, best_angle) = (rise, a);
+        }
+        prev = a;
+    }
+    best_angle
 }
 
 #[cfg(test)]
@@ -226,6 +248,33 @@ mod tests {
             assert!((after[k] - before[k]).abs() < 1e-9, "paw {k} moved");
         }
         assert_eq!(out.root_translation()[1], root);
+    }
+
+    #[test]
+    fn a_hind_paw_reaches_a_kick_height() {
+        for name in ["dog", "horse", "cat"] {
+            let skeleton = species::find(name).unwrap().skeleton().unwrap();
+            let root = skeleton.joints()[0].offset;
+            let clip = Clip::rest(&skeleton, 20.0, 2, root).unwrap();
+            let want = MAX_LIFT * crate::data::canonical::standing_height(&skeleton);
+            let before = tips(&skeleton, &clip, 1);
+            let out = raise(&skeleton, &clip, &[[0.0, want, 0.0, 0.0]; 2]).unwrap();
+            let after = tips(&skeleton, &out, 1);
+            assert!(
+                (after[1] - before[1] - want).abs() < 0.01 * want.max(0.1),
+                "{name}: asked {want:.3}, {before:?} → {after:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_first_swing_that_reaches_wins_and_the_highest_when_none_does() {
+        // A tip that rises to 1 at 0.8 rad and falls after.
+        let arc = |a: f64| 1.0 - (a - 0.8).powi(2);
+        let base = arc(0.0);
+        assert!((arc(reach(arc, 0.2)) - base - 0.2).abs() < 1e-6);
+        assert!(reach(arc, 0.2) < 0.8);
+        assert!((reach(arc, 5.0) - 0.8).abs() < 0.06);
     }
 
     #[test]

@@ -31,7 +31,7 @@ use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
 use crate::model::features::unpack;
 use crate::model::features::{normalised, offsets_of};
-use crate::motion::{Clip, Skeleton};
+use crate::motion::{mirror, Clip, Skeleton};
 use crate::rng::Rng;
 use crate::species::{shoulder_height, Species};
 use crate::text::prompt;
@@ -118,6 +118,9 @@ pub enum Source {
         rank: usize,
         /// First frame used (20 fps).
         start_frame: usize,
+        /// Used mirrored left to right: the window shows the other side than the prompt names.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        mirrored: bool,
     },
     /// An animal training window (real animal motion, decoded on the species).
     AnimalLibrary {
@@ -131,6 +134,9 @@ pub enum Source {
         rank: usize,
         /// First frame used (20 fps).
         start_frame: usize,
+        /// Used mirrored left to right: the window shows the other side than the prompt names.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        mirrored: bool,
     },
     /// The user's file.
     File {
@@ -142,6 +148,16 @@ pub enum Source {
         /// Why.
         reason: String,
     },
+}
+
+impl Source {
+    /// Whether the source motion was used mirrored left to right.
+    pub fn mirrored(&self) -> bool {
+        match self {
+            Source::Library { mirrored, .. } | Source::AnimalLibrary { mirrored, .. } => *mirrored,
+            Source::File { .. } | Source::TextOnly { .. } => false,
+        }
+    }
 }
 
 /// A generated clip on a species' skeleton.
@@ -204,63 +220,76 @@ pub fn generate(
             let reason = "text-only requested".to_string();
             (z, want, Source::TextOnly { reason }, Transfer::None)
         }
-        Motion::Library => match libraries(ck, &Query::new(human_text, &req.prompt), want, req.seed) {
-            Ok((which, c)) => {
-                let from_animal = which == Which::Animal;
-                let lib = if from_animal {
-                    &ck.animal_library
-                } else {
-                    &ck.library
-                };
-                let (start, l) = (c.start, c.latent_frames);
-                let entry = &lib.entries[c.pick.entry];
-                let latent =
-                    lib.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
-                let z = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
-                // An animal window's E_a latent is decoded as it is; a human one is translated.
-                let track = lib.track(c.pick.entry, start * POOL);
-                let (z, transfer) = if from_animal {
-                    (z, Transfer::Animal { track })
-                } else {
-                    let limbs = lib.limbs(c.pick.entry, start * POOL);
-                    (translate(ck, &text, &z)?, Transfer::Human { track, limbs })
-                };
-                let (id, caption, similarity, rank) =
-                    (entry.id.clone(), c.pick.caption, c.pick.similarity, c.rank);
-                let start_frame = start * POOL;
-                let source = if from_animal {
-                    Source::AnimalLibrary {
-                        id,
-                        caption,
-                        similarity,
-                        rank,
-                        start_frame,
-                    }
-                } else {
-                    Source::Library {
-                        id,
-                        caption,
-                        similarity,
-                        rank,
-                        start_frame,
-                    }
-                };
-                let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
-                (z, valid.min(want).max(1), source, transfer)
+        Motion::Library => {
+            match libraries(ck, &Query::new(human_text, &req.prompt), want, req.seed) {
+                Ok((which, c)) => {
+                    let from_animal = which == Which::Animal;
+                    let lib = if from_animal {
+                        &ck.animal_library
+                    } else {
+                        &ck.library
+                    };
+                    let (start, l) = (c.start, c.latent_frames);
+                    let entry = &lib.entries[c.pick.entry];
+                    let latent =
+                        lib.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
+                    let z = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
+                    // An animal window's E_a latent is decoded as it is; a human one is translated.
+                    // A window on the other side than the prompt asks is used mirrored: its
+                    // tracks here, the decoded clip below.
+                    let mirrored = c.pick.mirrored;
+                    let side =
+                        |t: Option<Vec<[f32; 4]>>, f: fn([f32; 4]) -> [f32; 4]| match mirrored {
+                            true => t.map(|t| t.into_iter().map(f).collect()),
+                            false => t,
+                        };
+                    let track = side(lib.track(c.pick.entry, start * POOL), mirror::mirror_track);
+                    let (z, transfer) = if from_animal {
+                        (z, Transfer::Animal { track })
+                    } else {
+                        let limbs =
+                            side(lib.limbs(c.pick.entry, start * POOL), mirror::mirror_limbs);
+                        (translate(ck, &text, &z)?, Transfer::Human { track, limbs })
+                    };
+                    let (id, caption, similarity, rank) =
+                        (entry.id.clone(), c.pick.caption, c.pick.similarity, c.rank);
+                    let start_frame = start * POOL;
+                    let source = if from_animal {
+                        Source::AnimalLibrary {
+                            id,
+                            caption,
+                            similarity,
+                            rank,
+                            start_frame,
+                            mirrored,
+                        }
+                    } else {
+                        Source::Library {
+                            id,
+                            caption,
+                            similarity,
+                            rank,
+                            start_frame,
+                            mirrored,
+                        }
+                    };
+                    let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
+                    (z, valid.min(want).max(1), source, transfer)
+                }
+                Err(best) => {
+                    let l = want.div_ceil(POOL);
+                    let z = rollout(ck, &text, l, req.seed)?;
+                    let reason = match best {
+                        Some(b) => format!(
+                            "no library motion fits (best fit {b:.3} < {})",
+                            retrieval::MIN_SIMILARITY
+                        ),
+                        None => "the library is empty".into(),
+                    };
+                    (z, want, Source::TextOnly { reason }, Transfer::None)
+                }
             }
-            Err(best) => {
-                let l = want.div_ceil(POOL);
-                let z = rollout(ck, &text, l, req.seed)?;
-                let reason = match best {
-                    Some(b) => format!(
-                        "no library motion fits (best fit {b:.3} < {})",
-                        retrieval::MIN_SIMILARITY
-                    ),
-                    None => "the library is empty".into(),
-                };
-                (z, want, Source::TextOnly { reason }, Transfer::None)
-            }
-        },
+        }
         Motion::Clip(clip, path) => {
             let frames = clip.frames().min(want);
             let t = frames.div_ceil(POOL) * POOL;
@@ -285,7 +314,10 @@ pub fn generate(
             (z, frames, Source::File { path: path.clone() }, transfer)
         }
     };
-    let clip = post::smooth_rotations(&decode(ck, &skeleton, &z_a, frames)?)?;
+    let mut clip = post::smooth_rotations(&decode(ck, &skeleton, &z_a, frames)?)?;
+    if source.mirrored() {
+        clip = mirror::mirror(&skeleton, &clip)?;
+    }
     let clip = transfer.apply(ck, &skeleton, &clip, frames)?;
     let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;

@@ -9,7 +9,7 @@ use candle_core::Device;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
 use crate::model::library::Entry;
-use crate::text::cues::{cues, Cues};
+use crate::text::cues::{cues, Action, Cues, Side};
 
 /// How many of the best matches a seed chooses among.
 pub const TOP_K: usize = 4;
@@ -27,15 +27,27 @@ pub const CLOSE: f32 = 0.1;
 /// counts toward [`MIN_SIMILARITY`]: "lowers its head" scores 0.43 against "bows down".
 pub const AGREE: f32 = 0.15;
 
-/// Score taken off per action the prompt names and a caption does not, and when the two name
-/// different sides (which also forfeits [`AGREE`]): with the agreement it forgoes, a caption
-/// that misses ranks 0.3 below one that agrees, far beyond [`CLOSE`]. It ranks, and never
-/// sends a prompt to the text-only rollout.
+/// Score taken off per action the prompt names and a caption does not: with the agreement it
+/// forgoes, a caption that misses ranks 0.3 below one that agrees, far beyond [`CLOSE`]. It
+/// ranks, and never sends a prompt to the text-only rollout.
 pub const MISS: f32 = 0.15;
 
 /// Score taken off per action a caption names and the prompt does not (when the prompt names
 /// any): a plain walk is a better "walks" than "walks, stands still, then turns right".
 pub const EXTRA: f32 = 0.05;
+
+/// Score taken off a caption that names the other side (or whose motion shows it, see
+/// [`Library::rank`]): the window is used mirrored, and one on the asked side is preferred.
+pub const MIRRORED: f32 = 0.05;
+
+/// Heading change (radians) over which a window's motion shows a turn's side.
+pub const TURNED: f32 = 0.5;
+
+/// Travel across the first heading (metres) over which a window shows a sideways walk's side.
+pub const SIDESTEP: f32 = 0.2;
+
+/// Rise of a limb end (÷ standing height) over which a window shows a raised or kicking side.
+pub const LIMB_RISE: f32 = 0.3;
 
 /// What a library is searched with: the prompt's human version as embedded, and its action cues.
 #[derive(Clone, Copy, Debug)]
@@ -64,26 +76,20 @@ impl<'a> Query<'a> {
     }
 
     /// (the score a caption with `caption` cues and cosine `similarity` ranks by, the part that
-    /// counts toward [`MIN_SIMILARITY`]).
-    fn score(&self, similarity: f32, caption: &Cues) -> (f32, f32) {
+    /// counts toward [`MIN_SIMILARITY`], whether the window is to be mirrored).
+    fn score(&self, similarity: f32, caption: &Cues) -> (f32, f32, bool) {
         let p = &self.cues;
-        let conflict = p.side_conflicts(caption);
-        let agree = if p.shared(caption) > 0 && !conflict {
-            AGREE
-        } else {
-            0.0
-        };
-        let mut miss = MISS * p.missing_from(caption) as f32;
-        if conflict {
-            miss += MISS;
-        }
+        let mirrored = p.side_conflicts(caption);
+        let agree = if p.shared(caption) > 0 { AGREE } else { 0.0 };
+        let miss = MISS * p.missing_from(caption) as f32;
         let extra = if p.actions().next().is_some() {
             EXTRA * caption.missing_from(p) as f32
         } else {
             0.0
         };
+        let flip = if mirrored { MIRRORED } else { 0.0 };
         let fit = similarity + agree;
-        (fit - miss - extra, fit)
+        (fit - miss - extra - flip, fit, mirrored)
     }
 }
 
@@ -118,8 +124,11 @@ pub struct Match {
     pub similarity: f32,
     /// The similarity with the cues' agreement ([`AGREE`]), held against [`MIN_SIMILARITY`].
     pub fit: f32,
-    /// The score it ranks by: `fit` less the cues' disagreements ([`MISS`], [`EXTRA`]).
+    /// The score it ranks by: `fit` less the cues' disagreements ([`MISS`], [`EXTRA`],
+    /// [`MIRRORED`]).
     pub score: f32,
+    /// The window names (or shows) the other side than the prompt: use it mirrored.
+    pub mirrored: bool,
 }
 
 /// The library window a prompt's seed picks, and the part of it used.
@@ -263,24 +272,35 @@ impl Library {
                 ));
             }
         }
-        let cues = entries
-            .iter()
-            .map(|e| e.captions.iter().map(|c| cues(c)).collect())
-            .collect();
-        Ok(Library {
+        let mut library = Library {
             entries,
-            cues,
+            cues: Vec::new(),
             embeddings,
             dim: edims[1],
             latents,
             latent_dim,
             tracks,
             limbs,
-        })
+        };
+        library.cues = (0..library.entries.len())
+            .map(|i| {
+                library.entries[i]
+                    .captions
+                    .iter()
+                    .map(|c| {
+                        let mut c = cues(c);
+                        c.side = c.side.or_else(|| library.motion_side(i, &c));
+                        c
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(library)
     }
 
     /// Every entry ranked by the score of its best caption against `query` (cosine similarity
-    /// with the cues weighed in, see [`Query`]), best first; ties keep library order. Entries
+    /// with the cues weighed in, see [`Query`]; a caption that names no side takes the one its
+    /// window's motion shows, see [`Library::motion_side`]), best first; ties keep library order. Entries
     /// shorter than `frames` (20 fps) lose 0.1 × the missing fraction, so long enough motions
     /// win over equally fitting short ones.
     pub fn rank(&self, query: &Query, frames: usize) -> Vec<Match> {
@@ -296,13 +316,14 @@ impl Library {
                     .zip(&self.cues[i])
                     .map(|((&r, caption), c)| {
                         let similarity = self.similarity(r, query.embedding);
-                        let (score, fit) = query.score(similarity, c);
+                        let (score, fit, mirrored) = query.score(similarity, c);
                         Match {
                             entry: i,
                             caption: caption.clone(),
                             similarity,
                             fit,
                             score: score - 0.1 * short,
+                            mirrored,
                         }
                     })
                     .fold(None, |best: Option<Match>, m| match best {
@@ -313,6 +334,49 @@ impl Library {
             .collect();
         out.sort_by(|a, b| b.score.total_cmp(&a.score));
         out
+    }
+
+    /// The side entry `i`'s motion shows for the actions `c` names, where its caption names
+    /// none: the way it turns (a heading change over [`TURNED`] radians) for a turn, the way it
+    /// travels (over [`SIDESTEP`] metres across its first heading) for a sideways walk, the
+    /// limb that rises (over [`LIMB_RISE`] of standing height, twice the other side's) for a
+    /// raise or kick.
+    pub fn motion_side(&self, i: usize, c: &Cues) -> Option<Side> {
+        let side = |v: f32, over: f32| match v {
+            v if v > over => Some(Side::Left),
+            v if v < -over => Some(Side::Right),
+            _ => None,
+        };
+        let track = self.track(i, 0).filter(|t| t.len() > 1);
+        if c.has(Action::Turn) {
+            let t = track?;
+            return side(t[t.len() - 1][2] - t[0][2], TURNED);
+        }
+        if c.has(Action::Sideways) {
+            let t = track?;
+            let (a, b) = (t[0], t[t.len() - 1]);
+            let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
+            // Left of heading h (facing (sin h, cos h) in x, z) is (cos h, −sin h).
+            return side(dx * a[2].cos() - dz * a[2].sin(), SIDESTEP);
+        }
+        if c.has(Action::Raise) || c.has(Action::Kick) {
+            let limbs = self.limbs(i, 0).filter(|l| !l.is_empty())?;
+            let rise = |k: usize| {
+                let (lo, hi) = limbs
+                    .iter()
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), r| {
+                        (lo.min(r[k]), hi.max(r[k]))
+                    });
+                hi - lo
+            };
+            let (left, right) = (rise(0).max(rise(2)), rise(1).max(rise(3)));
+            return match (left, right) {
+                (l, r) if l > LIMB_RISE && l > 2.0 * r => Some(Side::Left),
+                (l, r) if r > LIMB_RISE && r > 2.0 * l => Some(Side::Right),
+                _ => None,
+            };
+        }
+        None
     }
 
     fn similarity(&self, row: usize, query: &[f32]) -> f32 {
@@ -369,7 +433,9 @@ mod tests {
         let mut offset = 0;
         for (i, &(sim, frames)) in windows.iter().enumerate() {
             embeddings.extend([sim, (1.0 - sim * sim).sqrt()]);
-            let caption = captions.get(i).map_or(format!("caption {i}"), |c| c.to_string());
+            let caption = captions
+                .get(i)
+                .map_or(format!("caption {i}"), |c| c.to_string());
             let latent_frames = frames.div_ceil(POOL);
             entries.push(Entry {
                 id: format!("human/w{i}/0000"),
@@ -441,7 +507,7 @@ mod tests {
     #[test]
     fn cues_rank_past_the_embedding_but_never_reject() {
         let lib = captioned(
-            &[(0.9, 120), (0.8, 120), (0.7, 120)],
+            &[(0.85, 120), (0.82, 120), (0.7, 120)],
             &[
                 "a dog turns to the right",
                 "a dog turns to the left",
@@ -449,21 +515,29 @@ mod tests {
             ],
         );
         let query = |text| Query::new(&[1.0, 0.0], text);
-        // The side decides between two turns; the one naming the other side is no seed's choice.
+        // The side decides between two turns; the other side's comes second, mirrored; a
+        // caption missing the turn is no seed's choice.
         let left = query("a cat makes a left turn");
-        for seed in 0..4 {
-            assert_eq!(lib.choose(&left, 40, seed).unwrap().pick.entry, 1);
-        }
+        let pick = |seed| lib.choose(&left, 40, seed).unwrap().pick;
+        assert_eq!((pick(0).entry, pick(0).mirrored), (1, false));
+        assert_eq!((pick(1).entry, pick(1).mirrored), (0, true));
+        assert_eq!(pick(2).entry, 1);
         // Agreement lifts a caption the embedding alone leaves below the threshold.
-        let low = captioned(&[(0.5, 120), (0.45, 120)], &["a dog walks", "a human bows down"]);
+        let low = captioned(
+            &[(0.5, 120), (0.45, 120)],
+            &["a dog walks", "a human bows down"],
+        );
         let graze = query("a goat lowers its head to graze");
-        assert_eq!(low.choose(&Query::dense(&[1.0, 0.0]), 40, 0), Err(Some(0.5)));
+        assert_eq!(
+            low.choose(&Query::dense(&[1.0, 0.0]), 40, 0),
+            Err(Some(0.5))
+        );
         let head = low.choose(&graze, 40, 0).unwrap();
         assert_eq!(head.pick.entry, 1);
         assert!((head.pick.fit - (0.45 + AGREE)).abs() < 1e-6);
         // Disagreement reorders but sends nothing to the text-only rollout.
         let sit = lib.choose(&query("a dog sits down"), 40, 0).unwrap();
-        assert_eq!((sit.pick.entry, sit.pick.similarity), (0, 0.9));
+        assert_eq!((sit.pick.entry, sit.pick.similarity), (0, 0.85));
         assert!(sit.pick.score < sit.pick.fit);
     }
 }

@@ -9,7 +9,7 @@
 
 use glam::{DQuat, DVec3};
 
-use crate::data::tracks::track;
+use crate::data::tracks::{track, wrap};
 use crate::error::Result;
 use crate::motion::{Clip, Skeleton};
 
@@ -63,6 +63,7 @@ fn follow(
     // The source's path turned from its first heading onto the clip's.
     let turn = DQuat::from_rotation_y(a0 - s0);
     let xz = |r: &[f32; 4]| DVec3::new(r[0] as f64, 0.0, r[1] as f64);
+    let travel = travel_angles(source);
     for f in 0..frames {
         let q = DQuat::from_rotation_y(yaw[f]);
         rotations[f * joints] = (q * rotations[f * joints]).normalize();
@@ -74,11 +75,62 @@ fn follow(
         }
         positions.push(DVec3::new(at.x, y, at.z));
         if path_scale.is_none() && f + 1 < frames {
-            let step = root[f + 1] - root[f];
-            at += q * DVec3::new(step.x, 0.0, step.z);
+            let step = DVec3::new(root[f + 1].x - root[f].x, 0.0, root[f + 1].z - root[f].z);
+            // The step turned to leave the body the way the source's does (forward, backward,
+            // sideways), by as much as the source is moving.
+            let (angle, weight) = travel[f.min(travel.len() - 1)];
+            let own_angle = body_angle(step, own[f][2] as f64);
+            let extra = match own_angle {
+                Some(a) => weight * wrap(angle - a),
+                None => 0.0,
+            };
+            at += q * DQuat::from_rotation_y(extra) * step;
         }
     }
     Clip::new(clip.fps(), joints, positions, rotations)
+}
+
+/// Window (frames each side, 20 fps) a source's travel direction is measured over.
+const TRAVEL_SPAN: usize = 5;
+
+/// Source speeds (÷ its root height, per frame at 20 fps) from which its travel direction is
+/// taken in part, and in full.
+const TRAVEL_SPEEDS: (f64, f64) = (0.004, 0.012);
+
+/// Per source frame, the direction it travels relative to its own heading (radians, 0 ahead,
+/// +π/2 to its left, π behind) over ±[`TRAVEL_SPAN`] frames, and how much to follow it: 0 when
+/// it barely moves, 1 from a slow walk on ([`TRAVEL_SPEEDS`]).
+fn travel_angles(source: &[[f32; 4]]) -> Vec<(f64, f64)> {
+    let n = source.len();
+    let mut heights: Vec<f64> = source.iter().map(|r| r[3] as f64).collect();
+    heights.sort_by(f64::total_cmp);
+    let height = heights.get(n / 2).copied().unwrap_or(1.0).max(1e-3);
+    (0..n)
+        .map(|f| {
+            let (a, b) = (f.saturating_sub(TRAVEL_SPAN), (f + TRAVEL_SPAN).min(n - 1));
+            if b <= a {
+                return (0.0, 0.0);
+            }
+            let d = DVec3::new(
+                (source[b][0] - source[a][0]) as f64,
+                0.0,
+                (source[b][1] - source[a][1]) as f64,
+            );
+            let speed = d.length() / (b - a) as f64 / height;
+            let (lo, hi) = TRAVEL_SPEEDS;
+            let weight = ((speed - lo) / (hi - lo)).clamp(0.0, 1.0);
+            match body_angle(d, source[f][2] as f64) {
+                Some(angle) => (angle, weight),
+                None => (0.0, 0.0),
+            }
+        })
+        .collect()
+}
+
+/// The direction of horizontal step `d` relative to heading `h` (radians about +Y, 0 facing
+/// +Z): 0 ahead, +π/2 to the left; `None` for no step.
+fn body_angle(d: DVec3, h: f64) -> Option<f64> {
+    (d.x * d.x + d.z * d.z > 1e-18).then(|| wrap(d.x.atan2(d.z) - h))
 }
 
 #[cfg(test)]
@@ -147,5 +199,25 @@ mod tests {
         let got = DVec3::new(r[59].x, 0.0, r[59].z);
         assert!((got - want).length() < 1e-5, "{got} vs {want}");
         assert!((r[30].y - 0.2).abs() < 1e-6, "the source's height, scaled");
+    }
+
+    #[test]
+    fn the_clip_leaves_its_body_the_way_the_source_does() {
+        let (skeleton, clip) = straight();
+        // A source facing +Z that walks backward (−Z), then one that steps to its right (−X).
+        let back: Vec<[f32; 4]> = (0..60).map(|f| [0.0, -0.02 * f as f32, 0.0, 0.9]).collect();
+        let right: Vec<[f32; 4]> = (0..60).map(|f| [-0.02 * f as f32, 0.0, 0.0, 0.9]).collect();
+        let end = |source: &[[f32; 4]]| {
+            let out = follow_heading(&skeleton, &clip, source).unwrap();
+            let r = out.root_translation();
+            r[59] - r[0]
+        };
+        let (b, s) = (end(&back), end(&right));
+        assert!(b.z < -1.4 && b.x.abs() < 1e-3, "{b}");
+        assert!(s.x < -1.4 && s.z.abs() < 1e-3, "{s}");
+        // A source standing still leaves the clip's own steps alone.
+        let still = vec![[0.0, 0.0, 0.0, 0.9]; 60];
+        let e = end(&still);
+        assert!((e.z - 0.025 * 59.0).abs() < 1e-9 && e.x.abs() < 1e-9, "{e}");
     }
 }
