@@ -210,111 +210,47 @@ pub fn generate(
     let max = ck.config.model.max_frames / POOL * POOL;
     let want = need.min(max);
     let dev = Device::Cpu;
-    let net = &ck.net;
     let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), &dev).map_err(ce)?;
-    let fz = ck.config.model.latent_dim;
-    let (z_a, frames, source, transfer) = match &req.motion {
-        Motion::TextOnly => {
-            let l = want.div_ceil(POOL);
-            let z = rollout(ck, &text, l, req.seed)?;
-            let reason = "text-only requested".to_string();
-            (z, want, Source::TextOnly { reason }, Transfer::None)
-        }
+    let text_only = |reason: String| -> Result<Sourced> {
+        let z = rollout(ck, &text, want.div_ceil(POOL), req.seed)?;
+        Ok(Sourced {
+            body: Body::Latent(z),
+            frames: want,
+            source: Source::TextOnly { reason },
+            transfer: Transfer::None,
+        })
+    };
+    let sourced = match &req.motion {
+        Motion::TextOnly => text_only("text-only requested".into())?,
         Motion::Library => {
-            match libraries(ck, &Query::new(human_text, &req.prompt), want, req.seed) {
-                Ok((which, c)) => {
-                    let from_animal = which == Which::Animal;
-                    let lib = if from_animal {
-                        &ck.animal_library
-                    } else {
-                        &ck.library
-                    };
-                    let (start, l) = (c.start, c.latent_frames);
-                    let entry = &lib.entries[c.pick.entry];
-                    let latent =
-                        lib.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
-                    let z = Tensor::from_vec(latent, (1, l, 7, fz), &dev).map_err(ce)?;
-                    // An animal window's E_a latent is decoded as it is; a human one is translated.
-                    // A window on the other side than the prompt asks is used mirrored: its
-                    // tracks here, the decoded clip below.
-                    let mirrored = c.pick.mirrored;
-                    let side =
-                        |t: Option<Vec<[f32; 4]>>, f: fn([f32; 4]) -> [f32; 4]| match mirrored {
-                            true => t.map(|t| t.into_iter().map(f).collect()),
-                            false => t,
-                        };
-                    let track = side(lib.track(c.pick.entry, start * POOL), mirror::mirror_track);
-                    let (z, transfer) = if from_animal {
-                        (z, Transfer::Animal { track })
-                    } else {
-                        let limbs =
-                            side(lib.limbs(c.pick.entry, start * POOL), mirror::mirror_limbs);
-                        (translate(ck, &text, &z)?, Transfer::Human { track, limbs })
-                    };
-                    let (id, caption, similarity, rank) =
-                        (entry.id.clone(), c.pick.caption, c.pick.similarity, c.rank);
-                    let start_frame = start * POOL;
-                    let source = if from_animal {
-                        Source::AnimalLibrary {
-                            id,
-                            caption,
-                            similarity,
-                            rank,
-                            start_frame,
-                            mirrored,
-                        }
-                    } else {
-                        Source::Library {
-                            id,
-                            caption,
-                            similarity,
-                            rank,
-                            start_frame,
-                            mirrored,
-                        }
-                    };
-                    let valid = entry.frames.saturating_sub(start * POOL).min(l * POOL);
-                    (z, valid.min(want).max(1), source, transfer)
-                }
-                Err(best) => {
-                    let l = want.div_ceil(POOL);
-                    let z = rollout(ck, &text, l, req.seed)?;
-                    let reason = match best {
-                        Some(b) => format!(
-                            "no library motion fits (best fit {b:.3} < {})",
-                            retrieval::MIN_SIMILARITY
-                        ),
-                        None => "the library is empty".into(),
-                    };
-                    (z, want, Source::TextOnly { reason }, Transfer::None)
-                }
+            let query = Query::new(human_text, &req.prompt);
+            match libraries(ck, &query, want, req.seed) {
+                Ok((which, c)) => from_library(ck, &text, which, c, want)?,
+                Err(best) => text_only(match best {
+                    Some(b) => format!(
+                        "no library motion fits (best fit {b:.3} < {})",
+                        retrieval::MIN_SIMILARITY
+                    ),
+                    None => "the library is empty".into(),
+                })?,
             }
         }
-        Motion::Clip(clip, path) => {
-            let frames = clip.frames().min(want);
-            let t = frames.div_ceil(POOL) * POOL;
-            let slots = ck.human.skeleton.len() + 1;
-            let mut x = normalised(clip, &ck.human_stats.mean, &ck.human_stats.std);
-            x.truncate(frames * slots * 6);
-            x.resize(t * slots * 6, 0.0);
-            let mut mask = vec![0f32; t];
-            mask[..frames].iter_mut().for_each(|m| *m = 1.0);
-            let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
-            let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
-            let offsets = Tensor::from_vec(offsets_of(&ck.human.skeleton), (1, slots, 3), &dev)
-                .map_err(ce)?;
-            let c = net.human.ae.encode_offsets(&offsets).map_err(ce)?;
-            let (z_h, _) = net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
-            let z = translate(ck, &text, &z_h)?;
-            let h = canonical::standing_height(&ck.human.skeleton);
-            let transfer = Transfer::Human {
-                track: tracks::track(&ck.human.skeleton, clip),
-                limbs: Some(tracks::limb_heights(&ck.human.skeleton, clip, h)),
-            };
-            (z, frames, Source::File { path: path.clone() }, transfer)
-        }
+        Motion::Clip(clip, path) => from_file(ck, &text, clip, path, want)?,
     };
-    let mut clip = post::smooth_rotations(&decode(ck, &skeleton, &z_a, frames)?)?;
+    let Sourced {
+        body,
+        frames,
+        source,
+        transfer,
+    } = sourced;
+    let mut clip = match body {
+        Body::Latent(z) => post::smooth_rotations(&decode(ck, &skeleton, &z, frames)?)?,
+        // Captured on the dataset's animal: the species' own bone lengths, its path scaled by
+        // the two standing heights.
+        Body::Captured(c) => c.scaled(
+            canonical::standing_height(&skeleton) / canonical::standing_height(&ck.animal.skeleton),
+        ),
+    };
     if source.mirrored() {
         clip = mirror::mirror(&skeleton, &clip)?;
     }
@@ -333,6 +269,140 @@ pub fn generate(
         clip,
         source,
         repeats,
+    })
+}
+
+/// The motion a generation starts from, before post-processing.
+enum Body {
+    /// An animal latent `(1, L, 7, f_z)`, decoded on the species.
+    Latent(Tensor),
+    /// Captured animal motion (20 fps, on the checkpoint's animal skeleton's joints).
+    Captured(Clip),
+}
+
+/// What a source gives generation: the motion, its valid frames (20 fps), what the manifest
+/// records, and what goes back onto the decoded clip.
+struct Sourced {
+    body: Body,
+    frames: usize,
+    source: Source,
+    transfer: Transfer,
+}
+
+/// The library window `c` picked from library `which`, wanting `want` frames (20 fps): an animal
+/// window's captured motion (its E_a latent decoded where the library keeps none), or a human
+/// window's E_h latent translated under `text`, with its tracks (mirrored when the pick is).
+fn from_library(
+    ck: &Checkpoint,
+    text: &Tensor,
+    which: Which,
+    c: retrieval::Choice,
+    want: usize,
+) -> Result<Sourced> {
+    let from_animal = which == Which::Animal;
+    let lib = if from_animal {
+        &ck.animal_library
+    } else {
+        &ck.library
+    };
+    let fz = ck.config.model.latent_dim;
+    let (start, l) = (c.start, c.latent_frames);
+    let entry = &lib.entries[c.pick.entry];
+    let valid = entry
+        .frames
+        .saturating_sub(start * POOL)
+        .min(l * POOL)
+        .min(want)
+        .max(1);
+    // A window on the other side than the prompt asks is used mirrored: its tracks here, the
+    // clip once decoded.
+    let mirrored = c.pick.mirrored;
+    let side = |t: Option<Vec<[f32; 4]>>, f: fn([f32; 4]) -> [f32; 4]| match mirrored {
+        true => t.map(|t| t.into_iter().map(f).collect()),
+        false => t,
+    };
+    let track = side(lib.track(c.pick.entry, start * POOL), mirror::mirror_track);
+    let latent = || {
+        let z = lib.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
+        Tensor::from_vec(z, (1, l, 7, fz), &Device::Cpu).map_err(ce)
+    };
+    let captured = from_animal
+        .then(|| lib.captured(c.pick.entry, start * POOL, valid, &ck.animal.skeleton))
+        .flatten()
+        .transpose()?;
+    let (body, transfer) = match captured {
+        Some(clip) => (Body::Captured(clip), Transfer::None),
+        None if from_animal => (Body::Latent(latent()?), Transfer::Animal { track }),
+        None => {
+            let limbs = side(lib.limbs(c.pick.entry, start * POOL), mirror::mirror_limbs);
+            let z = translate(ck, text, &latent()?)?;
+            (Body::Latent(z), Transfer::Human { track, limbs })
+        }
+    };
+    let (id, caption, similarity, rank) =
+        (entry.id.clone(), c.pick.caption, c.pick.similarity, c.rank);
+    let start_frame = start * POOL;
+    let source = if from_animal {
+        Source::AnimalLibrary {
+            id,
+            caption,
+            similarity,
+            rank,
+            start_frame,
+            mirrored,
+        }
+    } else {
+        Source::Library {
+            id,
+            caption,
+            similarity,
+            rank,
+            start_frame,
+            mirrored,
+        }
+    };
+    Ok(Sourced {
+        body,
+        frames: valid,
+        source,
+        transfer,
+    })
+}
+
+/// The user's human motion `clip` (from `path`), at most `want` frames, translated under `text`.
+fn from_file(
+    ck: &Checkpoint,
+    text: &Tensor,
+    clip: &Clip,
+    path: &str,
+    want: usize,
+) -> Result<Sourced> {
+    let dev = Device::Cpu;
+    let frames = clip.frames().min(want);
+    let t = frames.div_ceil(POOL) * POOL;
+    let slots = ck.human.skeleton.len() + 1;
+    let mut x = normalised(clip, &ck.human_stats.mean, &ck.human_stats.std);
+    x.truncate(frames * slots * 6);
+    x.resize(t * slots * 6, 0.0);
+    let mut mask = vec![0f32; t];
+    mask[..frames].iter_mut().for_each(|m| *m = 1.0);
+    let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
+    let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
+    let offsets = Tensor::from_vec(offsets_of(&ck.human.skeleton), (1, slots, 3), &dev)
+        .map_err(ce)?;
+    let c = ck.net.human.ae.encode_offsets(&offsets).map_err(ce)?;
+    let (z_h, _) = ck.net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
+    let z = translate(ck, text, &z_h)?;
+    let h = canonical::standing_height(&ck.human.skeleton);
+    let transfer = Transfer::Human {
+        track: tracks::track(&ck.human.skeleton, clip),
+        limbs: Some(tracks::limb_heights(&ck.human.skeleton, clip, h)),
+    };
+    Ok(Sourced {
+        body: Body::Latent(z),
+        frames,
+        source: Source::File { path: path.into() },
+        transfer,
     })
 }
 

@@ -6,9 +6,13 @@ use std::path::Path;
 
 use candle_core::Device;
 
+use glam::{DQuat, DVec3};
+
+use crate::data::canonical;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
-use crate::model::library::Entry;
+use crate::model::library::{motion_width, Entry};
+use crate::motion::{Clip, Skeleton};
 use crate::text::cues::{cues, Action, Cues, Side};
 
 /// How many of the best matches a seed chooses among.
@@ -34,7 +38,7 @@ pub const MISS: f32 = 0.15;
 
 /// Score taken off per action a caption names and the prompt does not (when the prompt names
 /// any): a plain walk is a better "walks" than "walks, stands still, then turns right".
-pub const EXTRA: f32 = 0.05;
+pub const EXTRA: f32 = 0.1;
 
 /// Score taken off a caption that names the other side (or whose motion shows it, see
 /// [`Library::rank`]): the window is used mirrored, and one on the asked side is preferred.
@@ -111,6 +115,11 @@ pub struct Library {
     tracks: Vec<f32>,
     /// Limb-end heights, `frames × 4` (÷ standing height), row-major; empty in older libraries.
     limbs: Vec<f32>,
+    /// Captured motion, `rows × width` (see [`crate::model::library::motion_width`]); empty
+    /// in the human library and older libraries.
+    motion: Vec<f32>,
+    /// Floats per `motion` row.
+    motion_width: usize,
 }
 
 /// One library window ranked against a query.
@@ -203,6 +212,8 @@ impl Library {
             latent_dim,
             tracks: Vec::new(),
             limbs: Vec::new(),
+            motion: Vec::new(),
+            motion_width: 0,
         }
     }
 
@@ -250,6 +261,16 @@ impl Library {
                 format!("limbs {bdims:?} do not fit tracks {tdims:?}"),
             ));
         }
+        let (mdims, motion) = match map.contains_key("motion") {
+            true => get("motion")?,
+            false => (vec![0, 0], Vec::new()),
+        };
+        if mdims.len() != 2 || (!motion.is_empty() && (mdims[1] - 3) % 4 != 0) {
+            return Err(Error::invalid(
+                tensors_path,
+                format!("motion {mdims:?} is not (frames, 3 + 4 × joints)"),
+            ));
+        }
         if ldims.len() != 3 || ldims[1] != 7 || ldims[2] != latent_dim || edims.len() != 2 {
             return Err(Error::invalid(
                 tensors_path,
@@ -262,9 +283,11 @@ impl Library {
             let track_out = e
                 .track
                 .is_some_and(|t| tdims.len() != 2 || t + e.frames > tdims[0]);
+            let motion_out = e.motion.is_some_and(|m| m + e.frames > mdims[0]);
             if e.offset + e.latent_frames > ldims[0]
                 || e.rows.iter().any(|&r| r >= edims[0])
                 || track_out
+                || motion_out
             {
                 return Err(Error::invalid(
                     json_path,
@@ -281,6 +304,8 @@ impl Library {
             latent_dim,
             tracks,
             limbs,
+            motion,
+            motion_width: mdims[1],
         };
         library.cues = (0..library.entries.len())
             .map(|i| {
@@ -396,6 +421,44 @@ impl Library {
         self.rows(&self.limbs, i, start)
     }
 
+    /// Entry `i`'s captured motion, frames `start..start + frames` (20 fps, clamped to the
+    /// window), as a clip on `skeleton` (the library's own domain skeleton) re-centred like a
+    /// training window (first root at the x/z origin facing +Z); `None` when the library keeps
+    /// no captured motion for it.
+    pub fn captured(
+        &self,
+        i: usize,
+        start: usize,
+        frames: usize,
+        skeleton: &Skeleton,
+    ) -> Option<Result<Clip>> {
+        let e = &self.entries[i];
+        let first = e.motion.filter(|_| !self.motion.is_empty())?;
+        let joints = skeleton.len();
+        if self.motion_width != motion_width(joints) {
+            return Some(Err(Error::Argument(format!(
+                "the library's captured motion has {} floats a frame, a {joints}-joint skeleton needs {}",
+                self.motion_width,
+                motion_width(joints)
+            ))));
+        }
+        let start = start.min(e.frames.saturating_sub(1));
+        let n = frames.min(e.frames - start).max(1);
+        let rows = &self.motion[(first + start) * self.motion_width..(first + start + n) * self.motion_width];
+        let mut root = Vec::with_capacity(n);
+        let mut rotations = Vec::with_capacity(n * joints);
+        for r in rows.chunks_exact(self.motion_width) {
+            root.push(DVec3::new(r[0] as f64, r[1] as f64, r[2] as f64));
+            rotations.extend(r[3..].chunks_exact(4).map(|q| {
+                DQuat::from_xyzw(q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64).normalize()
+            }));
+        }
+        Some(
+            Clip::new(canonical::FPS, joints, root, rotations)
+                .and_then(|c| canonical::window(skeleton, &c, 0, n)),
+        )
+    }
+
     /// Entry `i`'s rows of a per-frame table of 4 columns, from frame `start`.
     fn rows(&self, table: &[f32], i: usize, start: usize) -> Option<Vec<[f32; 4]>> {
         let e = &self.entries[i];
@@ -445,6 +508,7 @@ mod tests {
                 captions: vec![caption],
                 rows: vec![i],
                 track: None,
+                motion: None,
             });
             offset += latent_frames;
         }
@@ -461,6 +525,8 @@ mod tests {
             latent_dim: 1,
             tracks: Vec::new(),
             limbs: Vec::new(),
+            motion: Vec::new(),
+            motion_width: 0,
         }
     }
 

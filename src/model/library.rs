@@ -10,8 +10,11 @@
 //! Files per domain `d`: `d-library.safetensors` (`latents` f32 `[latent frames, 7, f_z]`,
 //! `embeddings` f32 `[captions, 384]`, `tracks` f32 `[frames, 4]`: each frame's root x, z,
 //! unwrapped heading and height, see [`tracks::track`]; `limbs` f32 `[frames, 4]`: the four limb ends'
-//! heights ÷ standing height, see [`tracks::limb_heights`]) and `d-library.json` (per window: id, frames, first latent
-//! frame, latent frames, captions and their embedding rows).
+//! heights ÷ standing height, see [`tracks::limb_heights`]; in the animal library also `motion`
+//! f32 `[frames, 3 + 4 × joints]`: the captured clips the windows were cut from, once each, at
+//! 20 fps, per frame the root position (metres) and every joint's local rotation (x, y, z, w))
+//! and `d-library.json` (per window: id, frames, first latent frame, latent frames, captions and
+//! their embedding rows, first track row, first motion row).
 
 use std::path::Path;
 
@@ -48,6 +51,16 @@ pub struct Entry {
     /// (`frames` rows each); `None` in libraries written before tracks existed.
     #[serde(default)]
     pub track: Option<usize>,
+    /// First row of the window's captured motion in `motion` (`frames` rows; rows of the same
+    /// clip are shared by its overlapping windows); `None` in the human library and in
+    /// libraries written before captured motion was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<usize>,
+}
+
+/// Floats per row of a library's `motion` table for a skeleton of `joints` joints.
+pub fn motion_width(joints: usize) -> usize {
+    3 + 4 * joints
 }
 
 /// The splits each domain's library holds.
@@ -84,6 +97,11 @@ pub fn write(
         (Vec::<String>::new(), Vec::new(), Vec::<f32>::new());
     let mut roots: Vec<f32> = Vec::new();
     let mut limbs: Vec<f32> = Vec::new();
+    // Captured motion, animal library only: each clip once, its windows pointing into it.
+    let keep_motion = domain != "human";
+    let mut motion: Vec<f32> = Vec::new();
+    let mut clip_rows: std::collections::BTreeMap<usize, usize> = Default::default();
+    let width = motion_width(skeleton.len());
     let height = canonical::standing_height(skeleton);
     for split in splits(domain) {
         for w in index
@@ -109,6 +127,21 @@ pub fn write(
             limb_rows.resize(w.len, [0.0; 4]);
             limbs.extend(limb_rows.iter().flatten());
             texts.extend(w.captions.iter().cloned());
+            let motion_row = keep_motion.then(|| {
+                let first = *clip_rows.entry(w.clip).or_insert_with(|| {
+                    let row = motion.len() / width;
+                    let c = &data.clips[w.clip];
+                    for f in 0..c.frames() {
+                        let t = c.root_translation()[f];
+                        motion.extend([t.x as f32, t.y as f32, t.z as f32]);
+                        for q in c.pose(f) {
+                            motion.extend([q.x as f32, q.y as f32, q.z as f32, q.w as f32]);
+                        }
+                    }
+                    row
+                });
+                first + w.start
+            });
             entries.push(Entry {
                 id: w.id.clone(),
                 frames: w.len,
@@ -117,6 +150,7 @@ pub fn write(
                 captions: w.captions.clone(),
                 rows,
                 track: Some(track),
+                motion: motion_row,
             });
             latents.extend(z);
         }
@@ -140,12 +174,12 @@ pub fn write(
     let feat: Vec<u8> = latents.iter().flat_map(|v| v.to_le_bytes()).collect();
     let track_bytes: Vec<u8> = roots.iter().flat_map(|v| v.to_le_bytes()).collect();
     let limb_bytes: Vec<u8> = limbs.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let motion_bytes: Vec<u8> = motion.iter().flat_map(|v| v.to_le_bytes()).collect();
     fn view(shape: Vec<usize>, data: &[u8]) -> safetensors::tensor::TensorView<'_> {
         safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape, data)
             .expect("shape matches")
     }
-    let bytes = safetensors::serialize(
-        vec![
+    let mut tensors = vec![
             (
                 "embeddings".to_string(),
                 view(vec![texts.len(), vectors.first().map_or(0, Vec::len)], &emb),
@@ -159,9 +193,14 @@ pub fn write(
                 "limbs".to_string(),
                 view(vec![limbs.len() / 4, 4], &limb_bytes),
             ),
-        ],
-        None,
-    )
+        ];
+    if keep_motion {
+        tensors.push((
+            "motion".to_string(),
+            view(vec![motion.len() / width, width], &motion_bytes),
+        ));
+    }
+    let bytes = safetensors::serialize(tensors, None)
     .map_err(|e| Error::Argument(format!("cannot serialise the library: {e}")))?;
     write_atomic(&dir.join(format!("{domain}-library.safetensors")), &bytes)?;
     write_atomic(
