@@ -1,6 +1,7 @@
 //! Per-frame tracks of a clip that a motion library stores beside its latents, for generation
 //! to put back what the network does not carry: the root's path and heading
-//! ([`track`]) and the heights of the four limb ends ([`limb_heights`]).
+//! ([`track`]), the heights of the four limb ends ([`limb_heights`]) and of the head
+//! ([`head_heights`]).
 
 use glam::DVec3;
 
@@ -22,6 +23,22 @@ pub fn limb_heights(skeleton: &Skeleton, clip: &Clip, height: f64) -> Vec<[f32; 
         .map(|f| {
             fk::pose_world(skeleton, clip, f, &mut pose);
             LIMB_SLOTS.map(|s| (pose[roles.primal[s].0].translation.y / height) as f32)
+        })
+        .collect()
+}
+
+/// Per frame, the height of `skeleton`'s head joint (primal slot 3) in `clip`, metres above the
+/// floor (y = 0), divided by `height`. Empty when the skeleton has no roles.
+pub fn head_heights(skeleton: &Skeleton, clip: &Clip, height: f64) -> Vec<f32> {
+    let Some(roles) = skeleton.roles() else {
+        return Vec::new();
+    };
+    let head = roles.primal[3];
+    let mut pose = Vec::new();
+    (0..clip.frames())
+        .map(|f| {
+            fk::pose_world(skeleton, clip, f, &mut pose);
+            (pose[head.0].translation.y / height) as f32
         })
         .collect()
 }

@@ -186,7 +186,7 @@ const MAX_SWING: f64 = 1.6;
 /// `height(0)`: scanned in steps of 0.05 rad, then bisected inside the first step that gets
 /// there; the angle of the highest rise when none does (a folded leg's tip rises and falls
 /// again as it swings on, so the widest swing is not the highest).
-fn reach(height: impl Fn(f64) -> f64, want: f64) -> f64 {
+pub fn reach(height: impl Fn(f64) -> f64, want: f64) -> f64 {
     const STEPS: usize = 32;
     let base = height(0.0);
     let (mut best, mut best_angle) = (0.0, 0.0);

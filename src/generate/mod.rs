@@ -12,8 +12,10 @@
 //! - [`post`]: the steps after the network.
 //! - [`root`]: the source's heading put on the animal.
 //! - [`limbs`]: the source's raised hand or foot put on the matching paw.
+//! - [`head`]: the source's bow put on the animal's neck.
 
 pub mod checkpoint;
+pub mod head;
 pub mod human;
 pub mod limbs;
 pub mod post;
@@ -335,8 +337,16 @@ fn from_library(
         None if from_animal => (Body::Latent(latent()?), Transfer::Animal { track }),
         None => {
             let limbs = side(lib.limbs(c.pick.entry, start * POOL), mirror::mirror_limbs);
+            let heads = lib.heads(c.pick.entry, start * POOL);
             let z = translate(ck, text, &latent()?)?;
-            (Body::Latent(z), Transfer::Human { track, limbs })
+            (
+                Body::Latent(z),
+                Transfer::Human {
+                    track,
+                    limbs,
+                    heads,
+                },
+            )
         }
     };
     let (id, caption, similarity, rank) =
@@ -388,8 +398,8 @@ fn from_file(
     mask[..frames].iter_mut().for_each(|m| *m = 1.0);
     let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
     let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
-    let offsets = Tensor::from_vec(offsets_of(&ck.human.skeleton), (1, slots, 3), &dev)
-        .map_err(ce)?;
+    let offsets =
+        Tensor::from_vec(offsets_of(&ck.human.skeleton), (1, slots, 3), &dev).map_err(ce)?;
     let c = ck.net.human.ae.encode_offsets(&offsets).map_err(ce)?;
     let (z_h, _) = ck.net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
     let z = translate(ck, text, &z_h)?;
@@ -397,6 +407,7 @@ fn from_file(
     let transfer = Transfer::Human {
         track: tracks::track(&ck.human.skeleton, clip),
         limbs: Some(tracks::limb_heights(&ck.human.skeleton, clip, h)),
+        heads: Some(tracks::head_heights(&ck.human.skeleton, clip, h)),
     };
     Ok(Sourced {
         body: Body::Latent(z),
@@ -411,12 +422,14 @@ fn from_file(
 enum Transfer {
     /// Nothing: the text-only rollout.
     None,
-    /// Human motion: its heading, and the lift of one raised hand or foot.
+    /// Human motion: its heading, the lift of one raised hand or foot, and a bow.
     Human {
         /// Its root track.
         track: Option<Vec<[f32; 4]>>,
         /// Its limb-end heights.
         limbs: Option<Vec<[f32; 4]>>,
+        /// Its head heights.
+        heads: Option<Vec<f32>>,
     },
     /// The animal window the clip was decoded from: its real path, height and heading.
     Animal {
@@ -437,7 +450,11 @@ impl Transfer {
         let nonempty = |t: Option<Vec<[f32; 4]>>| t.filter(|t| !t.is_empty());
         match self {
             Transfer::None => Ok(clip.clone()),
-            Transfer::Human { track, limbs } => {
+            Transfer::Human {
+                track,
+                limbs,
+                heads,
+            } => {
                 let mut clip = clip.clone();
                 if let Some(source) = nonempty(limbs) {
                     let n = source.len().min(frames);
@@ -446,6 +463,11 @@ impl Transfer {
                         shoulder_height(skeleton),
                     ];
                     clip = limbs::raise(skeleton, &clip, &limbs::lifts(&source[..n], legs))?;
+                }
+                if let Some(source) = heads.filter(|h| !h.is_empty()) {
+                    let n = source.len().min(frames);
+                    let drops = head::drops(&source[..n], head::rest_height(skeleton));
+                    clip = head::lower(skeleton, &clip, &drops)?;
                 }
                 match nonempty(track) {
                     Some(track) => root::follow_heading(skeleton, &clip, &track),

@@ -115,6 +115,8 @@ pub struct Library {
     tracks: Vec<f32>,
     /// Limb-end heights, `frames × 4` (÷ standing height), row-major; empty in older libraries.
     limbs: Vec<f32>,
+    /// Head heights, `frames` (÷ standing height, rows of `tracks`); empty in older libraries.
+    heads: Vec<f32>,
     /// Captured motion, `rows × width` (see [`crate::model::library::motion_width`]); empty
     /// in the human library and older libraries.
     motion: Vec<f32>,
@@ -212,6 +214,7 @@ impl Library {
             latent_dim,
             tracks: Vec::new(),
             limbs: Vec::new(),
+            heads: Vec::new(),
             motion: Vec::new(),
             motion_width: 0,
         }
@@ -261,6 +264,16 @@ impl Library {
                 format!("limbs {bdims:?} do not fit tracks {tdims:?}"),
             ));
         }
+        let (hdims, heads) = match map.contains_key("heads") {
+            true => get("heads")?,
+            false => (vec![0], Vec::new()),
+        };
+        if !heads.is_empty() && (hdims.len() != 1 || hdims[0] != tdims[0]) {
+            return Err(Error::invalid(
+                tensors_path,
+                format!("heads {hdims:?} do not fit tracks {tdims:?}"),
+            ));
+        }
         let (mdims, motion) = match map.contains_key("motion") {
             true => get("motion")?,
             false => (vec![0, 0], Vec::new()),
@@ -304,6 +317,7 @@ impl Library {
             latent_dim,
             tracks,
             limbs,
+            heads,
             motion,
             motion_width: mdims[1],
         };
@@ -421,6 +435,14 @@ impl Library {
         self.rows(&self.limbs, i, start)
     }
 
+    /// The head heights of entry `i` from frame `start` (see
+    /// [`crate::data::tracks::head_heights`]), if the library has them.
+    pub fn heads(&self, i: usize, start: usize) -> Option<Vec<f32>> {
+        let e = &self.entries[i];
+        let t = e.track.filter(|_| !self.heads.is_empty())?;
+        Some(self.heads[t + start.min(e.frames)..t + e.frames].to_vec())
+    }
+
     /// Entry `i`'s captured motion, frames `start..start + frames` (20 fps, clamped to the
     /// window), as a clip on `skeleton` (the library's own domain skeleton) re-centred like a
     /// training window (first root at the x/z origin facing +Z); `None` when the library keeps
@@ -444,7 +466,8 @@ impl Library {
         }
         let start = start.min(e.frames.saturating_sub(1));
         let n = frames.min(e.frames - start).max(1);
-        let rows = &self.motion[(first + start) * self.motion_width..(first + start + n) * self.motion_width];
+        let rows = &self.motion
+            [(first + start) * self.motion_width..(first + start + n) * self.motion_width];
         let mut root = Vec::with_capacity(n);
         let mut rotations = Vec::with_capacity(n * joints);
         for r in rows.chunks_exact(self.motion_width) {
@@ -525,6 +548,7 @@ mod tests {
             latent_dim: 1,
             tracks: Vec::new(),
             limbs: Vec::new(),
+            heads: Vec::new(),
             motion: Vec::new(),
             motion_width: 0,
         }

@@ -10,7 +10,8 @@
 //! Files per domain `d`: `d-library.safetensors` (`latents` f32 `[latent frames, 7, f_z]`,
 //! `embeddings` f32 `[captions, 384]`, `tracks` f32 `[frames, 4]`: each frame's root x, z,
 //! unwrapped heading and height, see [`tracks::track`]; `limbs` f32 `[frames, 4]`: the four limb ends'
-//! heights ÷ standing height, see [`tracks::limb_heights`]; in the animal library also `motion`
+//! heights ÷ standing height, see [`tracks::limb_heights`]; `heads` f32 `[frames]`: the head's
+//! height ÷ standing height, see [`tracks::head_heights`]; in the animal library also `motion`
 //! f32 `[frames, 3 + 4 × joints]`: the captured clips the windows were cut from, once each, at
 //! 20 fps, per frame the root position (metres) and every joint's local rotation (x, y, z, w))
 //! and `d-library.json` (per window: id, frames, first latent frame, latent frames, captions and
@@ -97,6 +98,7 @@ pub fn write(
         (Vec::<String>::new(), Vec::new(), Vec::<f32>::new());
     let mut roots: Vec<f32> = Vec::new();
     let mut limbs: Vec<f32> = Vec::new();
+    let mut heads: Vec<f32> = Vec::new();
     // Captured motion, animal library only: each clip once, its windows pointing into it.
     let keep_motion = domain != "human";
     let mut motion: Vec<f32> = Vec::new();
@@ -126,6 +128,9 @@ pub fn write(
             let mut limb_rows = tracks::limb_heights(skeleton, &clip, height);
             limb_rows.resize(w.len, [0.0; 4]);
             limbs.extend(limb_rows.iter().flatten());
+            let mut head_rows = tracks::head_heights(skeleton, &clip, height);
+            head_rows.resize(w.len, 0.0);
+            heads.extend(head_rows);
             texts.extend(w.captions.iter().cloned());
             let motion_row = keep_motion.then(|| {
                 let first = *clip_rows.entry(w.clip).or_insert_with(|| {
@@ -174,26 +179,28 @@ pub fn write(
     let feat: Vec<u8> = latents.iter().flat_map(|v| v.to_le_bytes()).collect();
     let track_bytes: Vec<u8> = roots.iter().flat_map(|v| v.to_le_bytes()).collect();
     let limb_bytes: Vec<u8> = limbs.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let head_bytes: Vec<u8> = heads.iter().flat_map(|v| v.to_le_bytes()).collect();
     let motion_bytes: Vec<u8> = motion.iter().flat_map(|v| v.to_le_bytes()).collect();
     fn view(shape: Vec<usize>, data: &[u8]) -> safetensors::tensor::TensorView<'_> {
         safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape, data)
             .expect("shape matches")
     }
     let mut tensors = vec![
-            (
-                "embeddings".to_string(),
-                view(vec![texts.len(), vectors.first().map_or(0, Vec::len)], &emb),
-            ),
-            ("latents".to_string(), view(vec![frames, 7, fz], &feat)),
-            (
-                "tracks".to_string(),
-                view(vec![roots.len() / 4, 4], &track_bytes),
-            ),
-            (
-                "limbs".to_string(),
-                view(vec![limbs.len() / 4, 4], &limb_bytes),
-            ),
-        ];
+        (
+            "embeddings".to_string(),
+            view(vec![texts.len(), vectors.first().map_or(0, Vec::len)], &emb),
+        ),
+        ("latents".to_string(), view(vec![frames, 7, fz], &feat)),
+        (
+            "tracks".to_string(),
+            view(vec![roots.len() / 4, 4], &track_bytes),
+        ),
+        (
+            "limbs".to_string(),
+            view(vec![limbs.len() / 4, 4], &limb_bytes),
+        ),
+        ("heads".to_string(), view(vec![heads.len()], &head_bytes)),
+    ];
     if keep_motion {
         tensors.push((
             "motion".to_string(),
@@ -201,7 +208,7 @@ pub fn write(
         ));
     }
     let bytes = safetensors::serialize(tensors, None)
-    .map_err(|e| Error::Argument(format!("cannot serialise the library: {e}")))?;
+        .map_err(|e| Error::Argument(format!("cannot serialise the library: {e}")))?;
     write_atomic(&dir.join(format!("{domain}-library.safetensors")), &bytes)?;
     write_atomic(
         &dir.join(format!("{domain}-library.json")),

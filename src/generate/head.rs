@@ -1,0 +1,159 @@
+//! Head drops from the source: when the human source bows or bends down, the animal lowers its
+//! head, the way it would to sniff or graze.
+//!
+//! The network carries little of it across (a bowing human came out as a dog whose head sank
+//! 4 % of its height, where the check asks for 25 %). Each library window stores its head's
+//! height per frame; the drop below the source's upright level is put on the animal by pitching
+//! its neck (the head's parent joint) about the body's left–right axis, the angle found as for a
+//! paw lift ([`super::limbs::reach`]).
+
+use glam::{DQuat, DVec3};
+
+use crate::error::Result;
+use crate::motion::fk::{self, Transform};
+use crate::motion::{Clip, Skeleton};
+
+use super::limbs::reach;
+
+/// Drop (÷ the source's standing height) below its upright level that is ignored: a walk's
+/// bob, a tired slouch.
+pub const THRESHOLD: f64 = 0.1;
+
+/// Head drop per unit of source drop beyond [`THRESHOLD`], as a fraction of the animal's
+/// head height at rest.
+pub const GAIN: f64 = 1.2;
+
+/// Largest drop, as a fraction of that head height (a grazing head near the ground).
+pub const MAX_DROP: f64 = 0.5;
+
+/// The animal's head drops (metres, per frame) for source head heights `source` (÷ the
+/// source's standing height): below the upright level (the source's 90th percentile), beyond
+/// [`THRESHOLD`], times [`GAIN`], at most [`MAX_DROP`], of `head_height` (the animal's head
+/// height at rest, metres).
+pub fn drops(source: &[f32], head_height: f64) -> Vec<f64> {
+    if source.is_empty() {
+        return Vec::new();
+    }
+    let mut sorted: Vec<f64> = source.iter().map(|&h| h as f64).collect();
+    sorted.sort_by(f64::total_cmp);
+    let upright = sorted[(sorted.len() - 1) * 9 / 10];
+    source
+        .iter()
+        .map(|&h| {
+            let drop = upright - h as f64 - THRESHOLD;
+            (GAIN * drop.max(0.0)).min(MAX_DROP) * head_height
+        })
+        .collect()
+}
+
+/// `clip` with the head lowered by `drops` (metres per frame; frames past its end keep its
+/// last value): the head's parent joint pitches about the body's left–right axis (taken from
+/// the `across` joints), the way that lowers the head at rest.
+pub fn lower(skeleton: &Skeleton, clip: &Clip, drops: &[f64]) -> Result<Clip> {
+    let Some(roles) = skeleton.roles() else {
+        return Ok(clip.clone());
+    };
+    let (Some(across), Some(neck)) = (roles.across, skeleton.joints()[roles.primal[3].0].parent)
+    else {
+        return Ok(clip.clone());
+    };
+    if drops.iter().all(|&d| d <= 1e-4) {
+        return Ok(clip.clone());
+    }
+    let head = roles.primal[3];
+    let parent = skeleton.joints()[neck.0].parent;
+    // The head's height when the neck pitches by `angle` about world `axis` in pose `w`, and
+    // the neck's new local rotation.
+    let pitched = |w: &[Transform], axis: DVec3, angle: f64| {
+        let up = parent.map_or(DQuat::IDENTITY, |p| w[p.0].rotation);
+        let rot = DQuat::from_axis_angle(axis, angle) * w[neck.0].rotation;
+        let y = w[neck.0].translation.y + (rot * skeleton.joints()[head.0].offset).y;
+        (y, (up.inverse() * rot).normalize())
+    };
+    // The pitch direction that lowers the head at rest.
+    let rest = fk::rest_world(skeleton);
+    let right = rest_right(&rest, across);
+    let way = if pitched(&rest, right, 0.3).0 < pitched(&rest, -right, 0.3).0 {
+        1.0
+    } else {
+        -1.0
+    };
+    let joints = clip.joint_count();
+    let mut rotations = clip.rotations().to_vec();
+    let mut w = Vec::new();
+    for f in 0..clip.frames() {
+        let want = drops[f.min(drops.len() - 1)];
+        if want <= 1e-4 {
+            continue;
+        }
+        fk::pose_world(skeleton, clip, f, &mut w);
+        let axis = rest_right(&w, across) * way;
+        let angle = reach(|a| -pitched(&w, axis, a).0, want);
+        rotations[f * joints + neck.0] = pitched(&w, axis, angle).1;
+    }
+    Clip::new(
+        clip.fps(),
+        joints,
+        clip.root_translation().to_vec(),
+        rotations,
+    )
+}
+
+/// Height of `skeleton`'s head joint above its paws at rest, metres.
+pub fn rest_height(skeleton: &Skeleton) -> f64 {
+    let rest = fk::rest_world(skeleton);
+    let floor = crate::data::canonical::lowest_contacts(
+        skeleton,
+        &Clip::rest(skeleton, 20.0, 1, skeleton.joints()[0].offset).expect("one rest frame"),
+    )[0];
+    skeleton
+        .roles()
+        .map_or(0.0, |r| rest[r.primal[3].0].translation.y - floor)
+        .max(1e-3)
+}
+
+/// The body's horizontal right axis in pose `w`, from the `across` joints (left hind, right
+/// hind, left front, right front).
+fn rest_right(w: &[Transform], across: [crate::motion::JointId; 4]) -> DVec3 {
+    let [lh, rh, ls, rs] = across.map(|j| w[j.0].translation);
+    let right = ((rh - lh) + (rs - ls)) * DVec3::new(1.0, 0.0, 1.0);
+    right.try_normalize().unwrap_or(DVec3::NEG_X)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::species;
+
+    fn head_y(skeleton: &Skeleton, clip: &Clip, f: usize) -> f64 {
+        let mut w = Vec::new();
+        fk::pose_world(skeleton, clip, f, &mut w);
+        w[skeleton.roles().unwrap().primal[3].0].translation.y
+    }
+
+    #[test]
+    fn a_bow_lowers_the_head_by_its_share_and_nothing_else() {
+        // Upright at 1.7 standing heights, bowing to 1.3 for the middle frames.
+        let src: Vec<f32> = (0..40)
+            .map(|f| if (15..25).contains(&f) { 1.3 } else { 1.7 })
+            .collect();
+        let d = drops(&src, 0.5);
+        assert_eq!(d[0], 0.0);
+        assert!((d[20] - GAIN * 0.3 * 0.5).abs() < 1e-6, "{}", d[20]);
+        for name in ["dog", "horse", "goat"] {
+            let skeleton = species::find(name).unwrap().skeleton().unwrap();
+            let root = skeleton.joints()[0].offset;
+            let clip = Clip::rest(&skeleton, 20.0, 2, root).unwrap();
+            let out = lower(&skeleton, &clip, &[0.0, 0.1]).unwrap();
+            let drop = head_y(&skeleton, &clip, 1) - head_y(&skeleton, &out, 1);
+            assert!((drop - 0.1).abs() < 1e-3, "{name}: dropped {drop}");
+            assert_eq!(head_y(&skeleton, &out, 0), head_y(&skeleton, &clip, 0));
+            // Only the neck turned.
+            let n = skeleton.len();
+            let changed = (0..n)
+                .filter(|&j| out.rotations()[n + j] != clip.rotations()[n + j])
+                .count();
+            assert_eq!(changed, 1, "{name}");
+        }
+    }
+}
