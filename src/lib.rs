@@ -1,11 +1,12 @@
 //! omg: text to skeletal animal animation (OmniMotionGPT, CVPR 2024).
 //!
 //! A map of the code, each layer using only the ones above it
-//! (motion ← io ← data ← species ← text ← model ← {train, generate} ← {batch, eval} ← the
-//! binary's `cli`):
+//! (motion ← io ← {data, preview} ← species ← text ← model ← {train, generate} ← {batch, eval}
+//! ← the binary's `cli`):
 //! - [`motion`]: the data model. [`Skeleton`], [`Clip`], rotations, forward kinematics, resampling,
 //!   skeleton files (`skeletons/*.toml`).
 //! - [`io`]: file formats. BVH in and out, glTF binary and USD ASCII out, atomic writes.
+//! - [`preview`]: contact sheets and animations of a clip (PNG, GIF, MP4), drawn on the CPU.
 //! - [`data`]: datasets from real capture: rigs, canonical clips, windows, captions, splits,
 //!   statistics, the per-frame tracks a library stores.
 //! - [`species`]: the species registry (`species/*.toml`): proportions and prompt nouns.
@@ -30,6 +31,7 @@ pub mod generate;
 pub mod io;
 pub mod model;
 pub mod motion;
+pub mod preview;
 pub mod rng;
 pub mod species;
 pub mod text;

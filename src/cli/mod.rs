@@ -8,6 +8,7 @@ mod eval;
 mod generate;
 mod inspect;
 mod manifest;
+mod preview;
 mod skeleton;
 mod species;
 mod train;
@@ -39,6 +40,8 @@ enum Command {
     Convert(convert::ConvertArgs),
     /// Print a BVH file's joints, frames, fps, duration, bounding box and folded channels.
     Inspect(inspect::InspectArgs),
+    /// Draw a motion: a contact sheet (PNG) or an animation (GIF, MP4) of a BVH or batch task.
+    Preview(preview::PreviewArgs),
     /// Train the model from a config file.
     Train(train::TrainArgs),
     /// Print sentence embeddings of texts (the model's text space, 384-d).
@@ -124,6 +127,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Eval(args) => done(eval::run(args)),
         Command::Convert(args) => done(convert::run(args)),
         Command::Inspect(args) => done(inspect::run(args)),
+        Command::Preview(args) => done(preview::run(args)),
         Command::Skeleton(args) => done(skeleton::run(args)),
         Command::Data(args) => done(data::run(args)),
         Command::Species(args) => done(species::run(args)),

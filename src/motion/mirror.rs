@@ -29,6 +29,39 @@ pub fn partners(skeleton: &Skeleton) -> Vec<JointId> {
         .collect()
 }
 
+/// The side a joint name names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NameSide {
+    /// `Left…`, `left…`, `…_L`, `….L`, `L` before a capital.
+    Left,
+    /// The same with right.
+    Right,
+}
+
+/// The side `name` names, if any (the patterns of [`partners`]).
+pub fn side_of(name: &str) -> Option<NameSide> {
+    let left = ["Left", "left"]
+        .iter()
+        .any(|a| name.starts_with(a) || name.ends_with(a))
+        || name.ends_with("_L")
+        || name.ends_with(".L");
+    let right = ["Right", "right"]
+        .iter()
+        .any(|a| name.starts_with(a) || name.ends_with(a))
+        || name.ends_with("_R")
+        || name.ends_with(".R");
+    let mut chars = name.chars();
+    let first = chars.next();
+    let capital = chars.next().is_some_and(|c| c.is_uppercase());
+    match (left, right, first) {
+        (true, false, _) => Some(NameSide::Left),
+        (false, true, _) => Some(NameSide::Right),
+        (false, false, Some('L')) if capital => Some(NameSide::Left),
+        (false, false, Some('R')) if capital => Some(NameSide::Right),
+        _ => None,
+    }
+}
+
 /// The name of the other side's joint, if `name` names a side.
 fn counterpart(name: &str) -> Option<String> {
     let swaps: [(&str, &str); 4] = [
@@ -121,6 +154,11 @@ mod tests {
         assert_eq!(counterpart("Leg.R").as_deref(), Some("Leg.L"));
         assert_eq!(counterpart("Lumbar"), None);
         assert_eq!(counterpart("Head"), None);
+        assert_eq!(side_of("LeftHand"), Some(NameSide::Left));
+        assert_eq!(side_of("RFootBack"), Some(NameSide::Right));
+        assert_eq!(side_of("Foot_L"), Some(NameSide::Left));
+        assert_eq!(side_of("Lumbar"), None);
+        assert_eq!(side_of("Spine1"), None);
     }
 
     /// The dog walking along a left-turning arc, its right front paw swung forward.
