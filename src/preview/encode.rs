@@ -69,18 +69,52 @@ pub fn gif(frames: &[Canvas], fps: f64) -> Result<Vec<u8>> {
         let mut enc = gif::Encoder::new(&mut bytes, w as u16, h as u16, &flat).map_err(fail)?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(fail)?;
         let delay = (100.0 / fps).round().clamp(2.0, 65535.0) as u16;
-        for idx in &indexed {
+        for (k, idx) in indexed.iter().enumerate() {
+            // After the first frame only the rectangle that changed is stored (the frame
+            // before stays underneath), which makes a GIF several times smaller and faster.
+            let (x0, y0, x1, y1) = match k {
+                0 => (0, 0, w, h),
+                _ => changed(&indexed[k - 1], idx, w, h).unwrap_or((0, 0, 1, 1)),
+            };
+            let rect: Vec<u8> = (y0..y1)
+                .flat_map(|y| idx[y * w + x0..y * w + x1].iter().copied())
+                .collect();
             let frame = gif::Frame {
-                width: w as u16,
-                height: h as u16,
+                left: x0 as u16,
+                top: y0 as u16,
+                width: (x1 - x0) as u16,
+                height: (y1 - y0) as u16,
                 delay,
-                buffer: Cow::Borrowed(idx),
+                dispose: gif::DisposalMethod::Keep,
+                buffer: Cow::Owned(rect),
                 ..gif::Frame::default()
             };
             enc.write_frame(&frame).map_err(fail)?;
         }
     }
     Ok(bytes)
+}
+
+/// The smallest rectangle `(x0, y0, x1, y1)` (ends exclusive) holding every pixel where `a`
+/// and `b` (`w × h` indices) differ; `None` when they are the same.
+fn changed(a: &[u8], b: &[u8], w: usize, h: usize) -> Option<(usize, usize, usize, usize)> {
+    let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+    for y in 0..h {
+        let (ra, rb) = (&a[y * w..(y + 1) * w], &b[y * w..(y + 1) * w]);
+        if ra == rb {
+            continue;
+        }
+        let first = ra.iter().zip(rb).position(|(p, q)| p != q).unwrap_or(0);
+        let last = w - ra
+            .iter()
+            .rev()
+            .zip(rb.iter().rev())
+            .position(|(p, q)| p != q)
+            .unwrap_or(0);
+        (x0, x1) = (x0.min(first), x1.max(last));
+        (y0, y1) = (y0.min(y), y + 1);
+    }
+    (x1 > x0).then_some((x0, y0, x1, y1))
 }
 
 /// Writes `frames` at `fps` to `path` as H.264 MP4 through `ffmpeg` (single-threaded, bit-exact
@@ -157,6 +191,15 @@ mod tests {
             gif(&[a.clone(), Canvas::new(8, 6, [10, 20, 30])], 20.0).unwrap()
         );
         assert!(gif(&[], 20.0).is_err());
+        let (p, q) = (vec![0u8; 12], {
+            let mut q = vec![0u8; 12];
+            q[5] = 1;
+            q[10] = 1;
+            q
+        });
+        // Pixels (1, 1) and (2, 2) of a 4 × 3 picture.
+        assert_eq!(changed(&p, &q, 4, 3), Some((1, 1, 3, 3)));
+        assert_eq!(changed(&p, &p, 4, 3), None);
         assert!(gif(&[a, Canvas::new(4, 4, [0, 0, 0])], 20.0).is_err());
     }
 }

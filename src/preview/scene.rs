@@ -66,6 +66,8 @@ pub struct Scene {
     colours: Vec<Rgb>,
     /// Paws (limb ends) whose trails are drawn.
     paws: Vec<usize>,
+    /// The head joint, drawn as a larger dot.
+    head: Option<usize>,
     mesh: ProxyMesh,
     rest: Vec<DVec3>,
     /// The first frame's forward and left directions.
@@ -125,6 +127,7 @@ impl Scene {
             leaves,
             colours,
             paws,
+            head: skeleton.roles().map(|r| r.primal[3].0),
             mesh: ProxyMesh::of(skeleton),
             rest: skeleton.rest_positions(),
             forward: DVec3::new(heading.sin(), 0.0, heading.cos()),
@@ -253,7 +256,12 @@ impl Scene {
         }
         for j in 0..self.joints {
             let [x, y] = framing.pixel(self.project(view, self.at(f, j)));
-            canvas.disc(x, y, width * 0.9, MIDDLE);
+            let r = if Some(j) == self.head {
+                width * 2.2
+            } else {
+                width * 0.9
+            };
+            canvas.disc(x, y, r, MIDDLE);
         }
     }
 

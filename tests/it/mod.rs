@@ -9,6 +9,7 @@ mod fixtures;
 mod golden;
 mod import;
 mod model;
+mod preview;
 mod prompt;
 mod properties;
 mod real_data;
