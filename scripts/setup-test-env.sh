@@ -2,6 +2,7 @@
 # Installs the tools the Python/Node test harness (tests/python, tests/js) validates omg's outputs with:
 #   <repo>/.venv            python3.11 venv with tests/python/requirements.txt (usd-core, bpy, numpy, pytest)
 #   <repo>/tests/js/node_modules   gltf-validator via `npm ci` (exact version from package-lock.json)
+#   chromium                       Debian's package (apt-get), a headless browser for the dailies page
 # Idempotent: each step is skipped when its stamp (keyed on the hash of its input files) is current.
 # Run from anywhere. Needs network access to PyPI and the npm registry on the first run.
 # Env: PYTHON (default: python3.11, else python3; must be CPython 3.11 because bpy 5.0.1 is cp311-only).
@@ -62,6 +63,24 @@ else
     (cd "$JS_DIR" && npm ci --no-audit --no-fund)
     printf '%s\n' "$JS_HASH" >"$JS_STAMP"
     log "gltf-validator $(node -p "require('$JS_DIR/node_modules/gltf-validator/package.json').version") installed"
+fi
+
+# ---------- Browser ----------
+# Debian's chromium opens the dailies page headless (tests/python/test_dailies.py).
+if command -v chromium >/dev/null 2>&1; then
+    log "chromium already installed ($(chromium --version 2>/dev/null | head -1))"
+else
+    SUDO=""
+    if [[ "$(id -u)" != "0" ]]; then
+        if command -v sudo >/dev/null 2>&1; then SUDO="sudo"; else
+            log "ERROR: chromium is missing and installing it needs root (apt-get install chromium)"
+            exit 1
+        fi
+    fi
+    log "installing chromium with apt-get (Debian's package)"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
+    log "chromium installed ($(chromium --version 2>/dev/null | head -1))"
 fi
 
 log "done. Run: $VENV/bin/python -m pytest $REPO/tests/python -q"

@@ -11,6 +11,7 @@
 //! out = "out/quickstart"        # relative to this file's folder; `--out` overrides
 //! in_place = false              # remove the root's horizontal motion
 //! clean_feet = true             # foot-skate cleanup during paw contacts (the default)
+//! previews = false              # a contact sheet (.png) and a moving thumbnail (.gif) per task
 //! checkpoint = "default"        # or a folder `omg train` wrote (relative to this file)
 //!
 //! [[job]]
@@ -45,6 +46,7 @@ struct Settings {
     seeds: Option<Spanned<Vec<Spanned<u64>>>>,
     in_place: Option<Spanned<bool>>,
     clean_feet: Option<Spanned<bool>>,
+    previews: Option<Spanned<bool>>,
     checkpoint: Option<Spanned<String>>,
     human_motion: Option<Spanned<String>>,
     text_only: Option<Spanned<bool>>,
@@ -65,6 +67,7 @@ struct JobToml {
     seeds: Option<Spanned<Vec<Spanned<u64>>>>,
     in_place: Option<Spanned<bool>>,
     clean_feet: Option<Spanned<bool>>,
+    previews: Option<Spanned<bool>>,
     checkpoint: Option<Spanned<String>>,
     human_motion: Option<Spanned<String>>,
     text_only: Option<Spanned<bool>>,
@@ -113,6 +116,8 @@ pub struct Task {
     pub in_place: bool,
     /// Foot-skate cleanup.
     pub clean_feet: bool,
+    /// Write a contact sheet and a moving thumbnail beside the task's files.
+    pub previews: bool,
     /// `None` for the compiled-in checkpoint.
     pub checkpoint: Option<PathBuf>,
     /// The human motion source.
@@ -263,6 +268,11 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
             .as_ref()
             .or(defaults.clean_feet.as_ref())
             .is_none_or(|v| *v.get_ref());
+        let previews = j
+            .previews
+            .as_ref()
+            .or(defaults.previews.as_ref())
+            .is_some_and(|v| *v.get_ref());
         let checkpoint = match j.checkpoint.as_ref().or(defaults.checkpoint.as_ref()) {
             Some(c) if c.get_ref() != "default" => {
                 let dir = resolve(c.get_ref());
@@ -359,6 +369,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
                         formats: formats.clone(),
                         in_place,
                         clean_feet,
+                        previews,
                         checkpoint: checkpoint.clone(),
                         motion: motion.clone(),
                     });

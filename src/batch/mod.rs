@@ -5,7 +5,9 @@
 //! - [`slug`]: safe file names from prompts.
 //! - [`run`]: running the tasks.
 //! - [`manifest`]: the manifest, the resume journal and shard merging.
+//! - [`dailies`]: the `index.html` review page of a run's previews.
 
+pub mod dailies;
 pub mod jobs;
 pub mod manifest;
 pub mod run;

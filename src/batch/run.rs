@@ -15,6 +15,8 @@ use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
 use crate::generate::{self, human, Motion, Request, Texts};
 use crate::io::{self, atomic::write_atomic, ExportOptions};
+use crate::motion::{Clip, Skeleton};
+use crate::preview;
 use crate::species::Species;
 use crate::text::cache::{self as text_cache, CachedEncoder};
 use crate::text::encoder::{self, TextEncoder};
@@ -143,12 +145,16 @@ pub fn file_path(task: &Task, format: io::Format) -> String {
 /// What a task's output depends on, hashed.
 fn key(task: &Task, texts: &Texts, checkpoint: &str, motion_hash: &str) -> String {
     let formats: Vec<&str> = task.formats.iter().map(|f| f.extension()).collect();
-    let value = serde_json::json!({
+    let mut value = serde_json::json!({
         "omg": VERSION, "checkpoint": checkpoint, "prompt": texts.animal, "human": texts.human,
         "species": task.species.name, "seed": task.seed, "seconds": task.seconds, "fps": task.fps,
         "formats": formats, "in_place": task.in_place, "clean_feet": task.clean_feet,
         "motion": motion_hash,
     });
+    // Only when on, so the keys of runs without previews stay what they were.
+    if task.previews {
+        value["previews"] = serde_json::json!(true);
+    }
     sha256(value.to_string().as_bytes())
 }
 
@@ -364,6 +370,11 @@ pub fn run(
         tasks: records.into_values().collect(),
     }
     .write(&manifest)?;
+    // A shard's page would overwrite its siblings' on shared storage: shards get theirs from
+    // `omg report` once merged.
+    if opts.shard.is_none() && tasks.iter().any(|t| t.previews) {
+        super::dailies::write(&opts.out)?;
+    }
     drop(journal);
     let _ = std::fs::remove_file(journal_path(&opts.out, opts.shard));
     let _ = std::fs::remove_dir(opts.out.join(".omg"));
@@ -426,5 +437,57 @@ fn run_task(
             bytes: bytes.len() as u64,
         });
     }
+    if t.previews {
+        for (ext, bytes) in previews(&g.skeleton, &g.clip, &t.prompt)? {
+            let rel = format!("{}.{ext}", t.id);
+            write_atomic(&out.join(&rel), &bytes)?;
+            record.files.push(FileRecord {
+                format: ext.to_string(),
+                path: rel,
+                sha256: sha256(&bytes),
+                bytes: bytes.len() as u64,
+            });
+        }
+    }
     Ok(())
+}
+
+/// Width and height of a batch task's moving thumbnail, pixels.
+pub const THUMBNAIL: (usize, usize) = (240, 180);
+
+/// Frame rate of a batch task's moving thumbnail.
+pub const THUMBNAIL_FPS: f64 = 15.0;
+
+/// A task's previews: a 6-frame contact sheet (`png`) and a moving thumbnail (`gif`,
+/// [`THUMBNAIL`] at [`THUMBNAIL_FPS`]), captioned with the prompt.
+fn previews(
+    skeleton: &Skeleton,
+    clip: &Clip,
+    prompt: &str,
+) -> Result<[(&'static str, Vec<u8>); 2]> {
+    let sheet = preview::sheet(
+        skeleton,
+        clip,
+        &preview::SheetOptions {
+            frames: 6,
+            columns: 6,
+            cell: (160, 240),
+            caption: Some(prompt.to_string()),
+            ..preview::SheetOptions::default()
+        },
+    )?;
+    let frames = preview::animation(
+        skeleton,
+        clip,
+        &preview::AnimationOptions {
+            fps: THUMBNAIL_FPS,
+            size: THUMBNAIL,
+            caption: Some(prompt.to_string()),
+            ..preview::AnimationOptions::default()
+        },
+    )?;
+    Ok([
+        ("png", preview::encode::png(&sheet)?),
+        ("gif", preview::encode::gif(&frames, THUMBNAIL_FPS)?),
+    ])
 }

@@ -40,6 +40,10 @@ pub struct BatchArgs {
     /// The text model folder (default: OMG_TEXT_MODEL, then where scripts/setup.sh installs it).
     #[arg(long)]
     text_model: Option<PathBuf>,
+    /// Write each task's contact sheet (.png) and moving thumbnail (.gif) beside its files, and
+    /// the dailies page index.html at the output root (as `previews = true` in the job file).
+    #[arg(long)]
+    previews: bool,
 }
 
 /// How progress is shown.
@@ -75,7 +79,10 @@ pub fn default_jobs() -> usize {
 /// Runs `omg batch`.
 pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
     let registry = species::builtin()?;
-    let file = jobs::read(&args.job_file, &registry)?;
+    let mut file = jobs::read(&args.job_file, &registry)?;
+    if args.previews {
+        file.tasks.iter_mut().for_each(|t| t.previews = true);
+    }
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     let out = match (&args.out, &file.out) {
         (Some(o), _) => o.clone(),

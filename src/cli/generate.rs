@@ -43,6 +43,9 @@ pub struct GenerateArgs {
     /// travels by what the legs push).
     #[arg(long, conflicts_with = "clean_feet")]
     no_clean_feet: bool,
+    /// Also write a contact sheet (.png) and a moving thumbnail (.gif) of the clip.
+    #[arg(long)]
+    previews: bool,
     /// The foot-skate cleanup (the default; kept so existing scripts run).
     #[arg(long)]
     clean_feet: bool,
@@ -134,6 +137,7 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         formats,
         in_place: args.in_place,
         clean_feet: !args.no_clean_feet,
+        previews: args.previews,
         checkpoint: args.checkpoint.clone(),
         motion,
     };

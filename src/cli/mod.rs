@@ -9,6 +9,7 @@ mod generate;
 mod inspect;
 mod manifest;
 mod preview;
+mod report;
 mod skeleton;
 mod species;
 mod train;
@@ -42,6 +43,8 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Draw a motion: a contact sheet (PNG) or an animation (GIF, MP4) of a BVH or batch task.
     Preview(preview::PreviewArgs),
+    /// Rebuild a batch's dailies page (index.html) from its (merged) manifest.
+    Report(report::ReportArgs),
     /// Train the model from a config file.
     Train(train::TrainArgs),
     /// Print sentence embeddings of texts (the model's text space, 384-d).
@@ -128,6 +131,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Convert(args) => done(convert::run(args)),
         Command::Inspect(args) => done(inspect::run(args)),
         Command::Preview(args) => done(preview::run(args)),
+        Command::Report(args) => done(report::run(args)),
         Command::Skeleton(args) => done(skeleton::run(args)),
         Command::Data(args) => done(data::run(args)),
         Command::Species(args) => done(species::run(args)),

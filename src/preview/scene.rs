@@ -23,7 +23,7 @@ pub const LEFT: Rgb = [40, 100, 200];
 /// Right limbs.
 pub const RIGHT: Rgb = [220, 110, 30];
 /// Spine, neck, head and tail.
-pub const MIDDLE: Rgb = [60, 60, 60];
+pub const MIDDLE: Rgb = [90, 90, 90];
 /// The root's path.
 pub const PATH: Rgb = [60, 160, 80];
 /// The paws' trails.
