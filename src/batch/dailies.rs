@@ -222,10 +222,10 @@ pub fn html(manifest: &Manifest, root: &Path) -> String {
     let mut s = String::new();
     s.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">");
     let _ = write!(s, "<title>omg dailies: {}</title>", esc(&manifest.job_file));
-    let _ = write!(s, "<style>{STYLE}</style></head><body>\n");
-    let _ = write!(
+    let _ = writeln!(s, "<style>{STYLE}</style></head><body>");
+    let _ = writeln!(
         s,
-        "<h1>omg dailies: {}</h1><p>{} tasks, {failed} failed · omg {}</p>\n",
+        "<h1>omg dailies: {}</h1><p>{} tasks, {failed} failed · omg {}</p>",
         esc(&manifest.job_file),
         tasks.len(),
         esc(&manifest.omg_version)
@@ -254,7 +254,7 @@ pub fn html(manifest: &Manifest, root: &Path) -> String {
         s.push_str(&card(t, root));
     }
     s.push_str("</div>\n<pre id=\"selftest\"></pre>\n");
-    let _ = write!(s, "<script>{SCRIPT}</script>\n</body></html>\n");
+    let _ = writeln!(s, "<script>{SCRIPT}</script>\n</body></html>");
     s
 }
 
