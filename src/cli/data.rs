@@ -168,7 +168,7 @@ fn run_stats(dir: PathBuf) -> anyhow::Result<()> {
             d.clips.len(),
             d.windows.len(),
             d.frames,
-            d.frames as f64 / 20.0 / 60.0
+            d.frames as f64 / omg::data::canonical::FPS / 60.0
         );
         for split in ["train", "test"] {
             let clips: Vec<usize> = (0..d.clips.len())

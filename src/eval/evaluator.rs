@@ -220,11 +220,14 @@ impl Evaluator {
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let path = dir.join("evaluator.safetensors");
-        let tmp = dir.join(".evaluator.safetensors.tmp");
-        self.varmap
-            .save(&tmp)
-            .map_err(|e| Error::invalid(&tmp, e.to_string()))?;
-        std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
+        let data = self.varmap.data().lock().expect("varmap lock");
+        let mut pairs: Vec<(&String, &Tensor)> =
+            data.iter().map(|(k, v)| (k, v.as_tensor())).collect();
+        pairs.sort_by(|a, b| a.0.cmp(b.0));
+        let bytes = safetensors::serialize(pairs, None)
+            .map_err(|e| Error::invalid(&path, format!("cannot serialise the evaluator: {e}")))?;
+        drop(data);
+        crate::io::atomic::write_atomic(&path, &bytes)?;
         let mut json = serde_json::to_vec_pretty(&self.cfg).expect("config");
         json.push(b'\n');
         crate::io::atomic::write_atomic(&dir.join("evaluator.json"), &json)

@@ -104,7 +104,13 @@ pub fn rest_height(skeleton: &Skeleton) -> f64 {
     let rest = fk::rest_world(skeleton);
     let floor = crate::data::canonical::lowest_contacts(
         skeleton,
-        &Clip::rest(skeleton, 20.0, 1, skeleton.joints()[0].offset).expect("one rest frame"),
+        &Clip::rest(
+            skeleton,
+            crate::data::canonical::FPS,
+            1,
+            skeleton.joints()[0].offset,
+        )
+        .expect("one rest frame"),
     )[0];
     skeleton
         .roles()

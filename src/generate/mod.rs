@@ -38,6 +38,7 @@ use crate::rng::Rng;
 use crate::species::{shoulder_height, Species};
 use crate::text::prompt;
 
+use crate::motion::skeleton::PRIMAL_SLOTS;
 use checkpoint::Checkpoint;
 use retrieval::Query;
 
@@ -325,8 +326,10 @@ fn from_library(
     };
     let track = side(lib.track(c.pick.entry, start * POOL), mirror::mirror_track);
     let latent = || {
-        let z = lib.latent(c.pick.entry)[start * 7 * fz..(start + l) * 7 * fz].to_vec();
-        Tensor::from_vec(z, (1, l, 7, fz), &Device::Cpu).map_err(ce)
+        let z = lib.latent(c.pick.entry)
+            [start * PRIMAL_SLOTS * fz..(start + l) * PRIMAL_SLOTS * fz]
+            .to_vec();
+        Tensor::from_vec(z, (1, l, PRIMAL_SLOTS, fz), &Device::Cpu).map_err(ce)
     };
     let captured = from_animal
         .then(|| lib.captured(c.pick.entry, start * POOL, valid, &ck.animal.skeleton))
@@ -527,7 +530,7 @@ pub const ROLLOUT_NOISE: f64 = 0.1;
 /// scale, not the human library's: a model trained on animal data alone has an untrained human
 /// encoder, so its library says nothing about the animal latent's scale.)
 fn rollout(ck: &Checkpoint, text: &Tensor, l: usize, seed: u64) -> Result<Tensor> {
-    let width = 7 * ck.config.model.latent_dim;
+    let width = PRIMAL_SLOTS * ck.config.model.latent_dim;
     let rng = std::cell::RefCell::new(Rng(seed));
     let noise = |_k: usize, frame: &Tensor| -> candle_core::Result<Option<Tensor>> {
         if seed == 0 {
@@ -546,7 +549,7 @@ fn rollout(ck: &Checkpoint, text: &Tensor, l: usize, seed: u64) -> Result<Tensor
         .rollout_noisy(text, l, noise)
         .map_err(ce)?;
     let fz = ck.config.model.latent_dim;
-    z.reshape((1, l, 7, fz)).map_err(ce)
+    z.reshape((1, l, PRIMAL_SLOTS, fz)).map_err(ce)
 }
 
 /// The animal latent of human latent `z_h` `(1, L, 7, f_z)` under `text` `(1, 384)`.

@@ -12,6 +12,7 @@ use crate::data::canonical;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
 use crate::model::library::{motion_width, Entry};
+use crate::motion::skeleton::PRIMAL_SLOTS;
 use crate::motion::{Clip, Skeleton};
 use crate::text::cues::{cues, Action, Cues, Side};
 
@@ -284,11 +285,15 @@ impl Library {
                 format!("motion {mdims:?} is not (frames, 3 + 4 × joints)"),
             ));
         }
-        if ldims.len() != 3 || ldims[1] != 7 || ldims[2] != latent_dim || edims.len() != 2 {
+        if ldims.len() != 3
+            || ldims[1] != PRIMAL_SLOTS
+            || ldims[2] != latent_dim
+            || edims.len() != 2
+        {
             return Err(Error::invalid(
                 tensors_path,
                 format!(
-                    "latents {ldims:?} / embeddings {edims:?} do not fit a latent of 7 × {latent_dim}"
+                    "latents {ldims:?} / embeddings {edims:?} do not fit a latent of {PRIMAL_SLOTS} × {latent_dim}"
                 ),
             ));
         }
@@ -497,7 +502,7 @@ impl Library {
     /// The latent of entry `i`: `latent_frames × 7 × latent_dim` floats.
     pub fn latent(&self, i: usize) -> &[f32] {
         let e = &self.entries[i];
-        let frame = 7 * self.latent_dim;
+        let frame = PRIMAL_SLOTS * self.latent_dim;
         &self.latents[e.offset * frame..(e.offset + e.latent_frames) * frame]
     }
 }

@@ -12,6 +12,7 @@ use candle_nn::{linear, Linear, VarBuilder};
 
 use super::layers::{padding_bias, positions, Transformer};
 use super::ModelConfig;
+use crate::motion::skeleton::PRIMAL_SLOTS;
 
 /// Frames per latent frame.
 pub const POOL: usize = 4;
@@ -42,7 +43,7 @@ impl MotionAutoencoder {
     /// An autoencoder for skeletons with `joints` joints whose primal joints are `primal`.
     pub fn new(
         joints: usize,
-        primal: [usize; 7],
+        primal: [usize; PRIMAL_SLOTS],
         cfg: &ModelConfig,
         vb: VarBuilder,
     ) -> Result<Self> {
@@ -71,7 +72,7 @@ impl MotionAutoencoder {
             dec_temp_out: linear(dt, slots * fj, vb.pp("dec_temp_out"))?,
             dec_joint_tf: tf(fj, cfg.joint_heads, "dec_joint_tf")?,
             head: linear(fj, 6, vb.pp("head"))?,
-            primal: Tensor::from_vec(primal.map(|p| p as u32).to_vec(), 7, &dev)?,
+            primal: Tensor::from_vec(primal.map(|p| p as u32).to_vec(), PRIMAL_SLOTS, &dev)?,
             unpool: Tensor::from_vec(unpool, slots, &dev)?,
         })
     }

@@ -32,6 +32,7 @@ use candle_core::{Device, Tensor};
 use super::autoencoder::POOL;
 use super::features::{normalised, offsets_of};
 use super::network::Network;
+use crate::motion::skeleton::PRIMAL_SLOTS;
 
 /// One library entry.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -150,7 +151,7 @@ pub fn write(
             entries.push(Entry {
                 id: w.id.clone(),
                 frames: w.len,
-                offset: latents.len() / (7 * fz),
+                offset: latents.len() / (PRIMAL_SLOTS * fz),
                 latent_frames: t / POOL,
                 captions: w.captions.clone(),
                 rows,
@@ -170,7 +171,7 @@ pub fn write(
     }
     let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
     let vectors = encoder.embed(&refs)?;
-    let frames = latents.len() / (7 * fz);
+    let frames = latents.len() / (PRIMAL_SLOTS * fz);
     let emb: Vec<u8> = vectors
         .iter()
         .flatten()
@@ -190,7 +191,10 @@ pub fn write(
             "embeddings".to_string(),
             view(vec![texts.len(), vectors.first().map_or(0, Vec::len)], &emb),
         ),
-        ("latents".to_string(), view(vec![frames, 7, fz], &feat)),
+        (
+            "latents".to_string(),
+            view(vec![frames, PRIMAL_SLOTS, fz], &feat),
+        ),
         (
             "tracks".to_string(),
             view(vec![roots.len() / 4, 4], &track_bytes),

@@ -12,6 +12,7 @@ use super::autoencoder::{MotionAutoencoder, POOL};
 use super::kinematics;
 use super::text_decoder::TextDecoder;
 use super::{HeadKind, ModelConfig};
+use crate::motion::skeleton::PRIMAL_SLOTS;
 
 /// Width of the text space.
 pub const TEXT_DIM: usize = 384;
@@ -28,7 +29,7 @@ pub enum LatentHead {
 
 impl LatentHead {
     fn new(cfg: &ModelConfig, vb: VarBuilder) -> Result<LatentHead> {
-        let input = 7 * cfg.latent_dim;
+        let input = PRIMAL_SLOTS * cfg.latent_dim;
         Ok(match cfg.latent_head {
             HeadKind::Mlp => LatentHead::Mlp(
                 linear(input, 512, vb.pp("fc1"))?,
@@ -65,7 +66,12 @@ pub struct Domain {
 }
 
 impl Domain {
-    fn new(joints: usize, primal: [usize; 7], cfg: &ModelConfig, vb: VarBuilder) -> Result<Domain> {
+    fn new(
+        joints: usize,
+        primal: [usize; PRIMAL_SLOTS],
+        cfg: &ModelConfig,
+        vb: VarBuilder,
+    ) -> Result<Domain> {
         Ok(Domain {
             ae: MotionAutoencoder::new(joints, primal, cfg, vb.pp("ae"))?,
             head: LatentHead::new(cfg, vb.pp("head"))?,
@@ -89,8 +95,8 @@ impl Network {
     /// `animal_joints`, with their primal joints.
     pub fn new(
         cfg: &ModelConfig,
-        human: (usize, [usize; 7]),
-        animal: (usize, [usize; 7]),
+        human: (usize, [usize; PRIMAL_SLOTS]),
+        animal: (usize, [usize; PRIMAL_SLOTS]),
         vb: VarBuilder,
     ) -> Result<Network> {
         Ok(Network {

@@ -8,6 +8,7 @@ use candle_nn::{linear, Linear, VarBuilder};
 
 use super::layers::{causal_bias, padding_bias, positions, Transformer};
 use super::ModelConfig;
+use crate::motion::skeleton::PRIMAL_SLOTS;
 
 /// D_t for one target domain.
 pub struct TextDecoder {
@@ -22,7 +23,7 @@ pub struct TextDecoder {
 impl TextDecoder {
     /// A decoder for latents of 7 × `cfg.latent_dim` per frame and text embeddings of `text_dim`.
     pub fn new(cfg: &ModelConfig, text_dim: usize, vb: VarBuilder) -> Result<TextDecoder> {
-        let frame = 7 * cfg.latent_dim;
+        let frame = PRIMAL_SLOTS * cfg.latent_dim;
         let d = cfg.decoder_dim;
         Ok(TextDecoder {
             text_in: linear(text_dim, d, vb.pp("text_in"))?,
@@ -90,7 +91,7 @@ impl TextDecoder {
             token = self.z_in.forward(&next)?;
             outs.push(next);
         }
-        Tensor::cat(&outs, 1)?.reshape((b, frames, 7, self.frame / 7))
+        Tensor::cat(&outs, 1)?.reshape((b, frames, PRIMAL_SLOTS, self.frame / PRIMAL_SLOTS))
     }
 
     /// The rollout that re-runs the whole sequence at every step (no cache): the reference that
@@ -105,6 +106,6 @@ impl TextDecoder {
             tokens = Tensor::cat(&[&tokens, &self.z_in.forward(&next.contiguous()?)?], 1)?;
             outs.push(next);
         }
-        Tensor::cat(&outs, 1)?.reshape((b, frames, 7, self.frame / 7))
+        Tensor::cat(&outs, 1)?.reshape((b, frames, PRIMAL_SLOTS, self.frame / PRIMAL_SLOTS))
     }
 }

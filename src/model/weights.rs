@@ -13,6 +13,7 @@ use crate::rng::Rng;
 
 use super::network::Network;
 use super::ModelConfig;
+use crate::motion::skeleton::PRIMAL_SLOTS;
 
 /// The network of `cfg` for `human` and `animal` skeletons on a fresh variable map, initialised
 /// from `seed`: weight matrices uniform in ±1/√fan_in, biases zero, norm scales one.
@@ -24,7 +25,7 @@ pub fn build_network(
 ) -> Result<(VarMap, Network)> {
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let shape = |s: &Skeleton| -> Result<(usize, [usize; 7])> {
+    let shape = |s: &Skeleton| -> Result<(usize, [usize; PRIMAL_SLOTS])> {
         let roles = s.roles().ok_or_else(|| Error::Skeleton {
             skeleton: s.name().to_string(),
             message: "training needs primal joints".into(),

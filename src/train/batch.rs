@@ -131,7 +131,12 @@ pub fn kinematic(
     let rest = skeleton.rest_positions();
     let floor = canonical::lowest_contacts(
         skeleton,
-        &crate::motion::Clip::rest(skeleton, 20.0, 1, skeleton.joints()[0].offset)?,
+        &crate::motion::Clip::rest(
+            skeleton,
+            crate::data::canonical::FPS,
+            1,
+            skeleton.joints()[0].offset,
+        )?,
     )[0];
     let height = rest[roles.primal[3].0].y - floor;
     let ee: Vec<u32> = roles.end_effectors.iter().map(|e| e.0 as u32).collect();

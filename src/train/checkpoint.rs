@@ -37,16 +37,9 @@ pub struct Resumed {
 fn save_tensors(map: &HashMap<String, Tensor>, path: &Path) -> Result<()> {
     let mut pairs: Vec<(&String, &Tensor)> = map.iter().collect();
     pairs.sort_by(|a, b| a.0.cmp(b.0));
-    let tmp = path.with_extension("safetensors.tmp");
-    candle_core::safetensors::save(
-        &pairs
-            .into_iter()
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect(),
-        &tmp,
-    )
-    .map_err(ce)?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    let bytes = safetensors::serialize(pairs, None)
+        .map_err(|e| Error::invalid(path, format!("cannot serialise the tensors: {e}")))?;
+    write_atomic(path, &bytes)
 }
 
 fn load_tensors(path: &Path) -> Result<HashMap<String, Tensor>> {
