@@ -128,7 +128,7 @@ def generate_args(prompt: str, species_name: str, out_dir: str, *, seed: int = 0
     """Arguments of `omg generate` (without the executable). The prompt comes last, after `--`,
     so a prompt starting with '-' is not read as an option."""
     args = ["generate", "--species", species_name, "--seed", str(int(seed)), "--seconds", _num(seconds),
-            "--fps", _num(fps), "--progress", "json", "-o", out_dir]
+            "--fps", _num(fps), "--progress", "json", "--previews", "-o", out_dir]
     if formats:
         args += ["--formats", ",".join(formats)]
     if in_place:

@@ -59,7 +59,7 @@ class OMG_OT_generate(Operator):
     species: StringProperty(name="Species", description="A species name from `omg species`",
                             options={'SKIP_SAVE'})
     seed: IntProperty(name="Seed", min=0, options={'SKIP_SAVE'})
-    seconds: FloatProperty(name="Seconds", min=0.01, default=6.0, options={'SKIP_SAVE'})
+    seconds: FloatProperty(name="Seconds", min=0.1, default=6.0, options={'SKIP_SAVE'})
     fps: FloatProperty(name="FPS", description="Frame rate; 0 uses the panel's setting", min=0.0,
                        options={'SKIP_SAVE'})
     in_place: BoolProperty(name="In Place", options={'SKIP_SAVE'})
@@ -206,6 +206,10 @@ class OMG_OT_generate(Operator):
             message += f", prompt used: '{used}'"
         self.report({'INFO'}, message)
         scene.omg.status = f"imported {arm.name}"
+        sheet = task.files.get("png", "")
+        scene.omg.preview = sheet if os.path.isfile(sheet) else ""
+        if scene.omg.preview:
+            properties.preview_icon(sheet)
         _record("generate", {'FINISHED'}, message, [arm.name], manifest)
         return {'FINISHED'}
 
@@ -292,6 +296,10 @@ class OMG_OT_refresh_species(Operator):
         """Re-reads `omg species --json`."""
         properties.refresh_species()
         items = properties.species_items(None, context)
+        if bpy.app.background:
+            # A script (or the test suite) wants the answer now; the UI gets it by a redraw.
+            properties.wait_species()
+            items = properties.species_items(None, context)
         error = properties.species_error()
         if error:
             self.report({'ERROR'}, error)

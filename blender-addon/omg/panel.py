@@ -1,6 +1,8 @@
 """The sidebar panel (3D viewport, tab "omg") and the File > Import menu entry."""
 from __future__ import annotations
 
+import os
+
 import bpy
 from bpy.types import Panel
 
@@ -48,6 +50,9 @@ class OMG_PT_generate(Panel):
                      icon='PLAY')
         if s.status:
             layout.label(text=s.status, icon='SORTTIME' if run else 'INFO')
+        if s.preview and os.path.isfile(s.preview):
+            # The contact sheet of the last clip: keep it, or generate again with another seed.
+            layout.template_icon(icon_value=properties.preview_icon(s.preview), scale=8.0)
         layout.operator(operators.OMG_OT_import_batch.bl_idname, text="Import Batch...", icon='IMPORT')
 
 

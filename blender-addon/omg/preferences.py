@@ -22,13 +22,6 @@ def executable(context=None) -> str:
     return cli.find_executable(configured)
 
 
-def model_args(context=None) -> list[str]:
-    """`--checkpoint` / `--text-model` options from the preferences (absolute paths)."""
-    prefs = get(context)
-    return cli.model_args(bpy.path.abspath(prefs.checkpoint) if prefs.checkpoint else "",
-                          bpy.path.abspath(prefs.text_model) if prefs.text_model else "")
-
-
 class OMG_AddonPreferences(AddonPreferences):
     """Preferences of the omg add-on."""
     bl_idname = __package__

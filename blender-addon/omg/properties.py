@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
@@ -14,32 +15,73 @@ from . import cli, importer, preferences
 DEFAULT_OUTPUT = "//omg/"
 
 # Blender keeps only references to dynamic enum item strings, so they live here, keyed by the
-# executable they were read from. `error` says why the list could not be read.
-_species = {"exe": None, "items": [], "error": ""}
+# executable they were read from; every list handed out stays referenced in `_handed`. The list is
+# read on a worker thread (`omg species --json` starts a process), never on the UI thread:
+# `loading` names the executable being read, `error` says why the list could not be read.
+_species = {"exe": None, "items": [], "error": "", "loading": None}
+_lock = threading.Lock()
+_done = threading.Condition(_lock)
+_handed = []
+_UNAVAILABLE = [("dog", "dog", "omg's species list is unavailable")]
+_READING = [("dog", "dog", "reading omg's species list")]
+
+
+def _read(exe: str):
+    """Worker thread: reads the species list of `exe` into `_species`."""
+    items, error = [], ""
+    try:
+        items = [(s["name"], s["name"], s.get("description", "")) for s in cli.species(exe)]
+        # The default (the first item) is the dog: the species omg's animal motion was captured on.
+        items.sort(key=lambda item: item[0] != "dog")
+        error = "" if items else "omg lists no species"
+    except cli.OmgError as e:
+        error = str(e)
+    with _done:
+        if _species["loading"] == exe:
+            _species.update(exe=exe, items=items or _UNAVAILABLE, error=error, loading=None)
+            _handed.append(_species["items"])
+        _done.notify_all()
+
+
+def _redraw_when_read():
+    """Timer on the main thread: redraws every area once the list has been read."""
+    with _lock:
+        if _species["loading"] is not None:
+            return 0.2
+    for window in bpy.context.window_manager.windows:
+        for area in window.screen.areas:
+            area.tag_redraw()
+    return None
 
 
 def species_items(self, context):
     """EnumProperty items from `omg species --json`, read once per executable (and again after
-    `refresh_species()`); a single "dog" item while omg cannot be asked."""
+    `refresh_species()`) on a worker thread; a single "dog" item while the list is being read or
+    omg cannot be asked."""
     try:
         exe, error = preferences.executable(context), ""
     except (cli.OmgError, KeyError) as e:
         exe, error = None, str(e)
-    if _species["items"] and _species["exe"] == exe:
-        return _species["items"]
-    items = []
-    if exe is not None:
-        try:
-            items = [(s["name"], s["name"], s.get("description", "")) for s in cli.species(exe)]
-            # The default (the first item) is the dog: the species omg's animal motion was captured on.
-            items.sort(key=lambda item: item[0] != "dog")
-            error = "" if items else "omg lists no species"
-        except cli.OmgError as e:
-            error = str(e)
-    if not items:
-        items = [("dog", "dog", "omg's species list is unavailable")]
-    _species.update(exe=exe, items=items, error=error)
-    return items
+    with _lock:
+        if exe is None:
+            _species.update(exe=None, items=_UNAVAILABLE, error=error, loading=None)
+            return _UNAVAILABLE
+        if _species["items"] and _species["exe"] == exe and _species["loading"] is None:
+            return _species["items"]
+        start = _species["loading"] != exe
+        if start:
+            _species["loading"] = exe
+    if start:
+        threading.Thread(target=_read, args=(exe,), name="omg species", daemon=True).start()
+        if not bpy.app.background:
+            bpy.app.timers.register(_redraw_when_read, first_interval=0.2)
+    return _READING
+
+
+def wait_species(timeout: float = 60.0) -> bool:
+    """Blocks until a species list being read is in (for scripts and tests); False on timeout."""
+    with _done:
+        return _done.wait_for(lambda: _species["loading"] is None, timeout)
 
 
 def species_error() -> str:
@@ -49,7 +91,29 @@ def species_error() -> str:
 
 def refresh_species():
     """Forgets the cached species list, so it is read from omg again."""
-    _species.update(exe=None, items=[], error="")
+    with _lock:
+        _species.update(exe=None, items=[], error="", loading=None)
+
+
+# The contact sheet of the last generated clip, as a Blender preview icon.
+_previews = {"collection": None}
+
+
+def preview_icon(path: str) -> int:
+    """The icon id of the picture at `path` (loaded once into the add-on's preview collection)."""
+    import bpy.utils.previews
+    if _previews["collection"] is None:
+        _previews["collection"] = bpy.utils.previews.new()
+    collection = _previews["collection"]
+    if path not in collection:
+        collection.load(path, path, 'IMAGE')
+    return collection[path].icon_id
+
+
+def has_preview(path: str) -> bool:
+    """Whether the picture at `path` is in the preview collection."""
+    collection = _previews["collection"]
+    return collection is not None and path in collection
 
 
 def scene_fps(scene) -> float:
@@ -89,6 +153,8 @@ class OMG_PG_settings(PropertyGroup):
     import_format: EnumProperty(name="Import", description="Which of omg's files to import",
                                 items=importer.format_items(), default='GLB')
     status: StringProperty(name="Status", description="What omg is doing or did last", default="")
+    preview: StringProperty(name="Preview", description="Contact sheet of the last generated clip",
+                            default="", subtype='FILE_PATH')
 
 
 classes = (OMG_PG_settings,)
@@ -100,5 +166,9 @@ def register():
 
 
 def unregister():
-    """Removes `scene.omg`."""
+    """Removes `scene.omg` and the preview collection."""
     del bpy.types.Scene.omg
+    if _previews["collection"] is not None:
+        import bpy.utils.previews
+        bpy.utils.previews.remove(_previews["collection"])
+        _previews["collection"] = None

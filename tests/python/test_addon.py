@@ -155,6 +155,11 @@ def test_check_reports_version(addon, prefs, omg, tmp_path, monkeypatch, capfd):
 
 def test_species_enum_from_omg(addon, prefs, scene, species_info):
     addon.properties.refresh_species()
+    # The list is read on a worker thread: the first answer is the placeholder, never a wait.
+    t0 = time.monotonic()
+    first = addon.properties.species_items(None, bpy.context)
+    assert time.monotonic() - t0 < 0.05 and [i[0] for i in first] == ["dog"], first
+    assert addon.properties.wait_species(60)
     items = addon.properties.species_items(None, bpy.context)
     assert sorted(i[0] for i in items) == sorted(species_info), items
     assert items[0][0] == "dog" and scene.omg.species == "dog"
@@ -246,8 +251,12 @@ def test_generate_imports_clip(addon, scene, omg_cli, species_info, tmp_path, fm
     assert task["species"] == species and task["seed"] == 7 and task["frames"] == frames
     assert task["id"] in last["message"], last["message"]
     assert manifest.parent.parent == out and partial_dirs(out) == []
-    assert {f["format"] for f in task["files"]} >= {"glb", "usda"}
+    assert {f["format"] for f in task["files"]} >= {"glb", "usda", "png", "gif"}
     assert all((manifest.parent / f["path"]).is_file() for f in task["files"])
+    # The contact sheet is shown in the panel, through the add-on's preview collection.
+    sheet = Path(scene.omg.preview)
+    assert sheet.suffix == ".png" and sheet.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", sheet
+    assert addon.properties.has_preview(str(sheet))
 
 
 def test_generate_uses_scene_settings(addon, scene, omg_cli, species_info, tmp_path):
