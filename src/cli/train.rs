@@ -52,28 +52,18 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         train_run(&cfg, &args)?;
     }
     let dataset = omg::data::store::read(&cfg.dataset)?;
-    let net = train::evaluate::load_network(&cfg, &dataset, &args.out)?;
-    let mut report = serde_json::Map::new();
-    for domain in ["human", "animal"] {
-        for split in ["test", "train"] {
-            let (cm, rel) = train::evaluate::reconstruction_cm(&net, &dataset, domain, split)?;
-            println!(
-                "{domain} autoencoder, {split} split: mean joint position error {cm:.2} cm ({rel:.2} cm relative to the root)"
-            );
-            let r = |v: f64| serde_json::json!((v * 100.0).round() / 100.0);
-            report.insert(format!("{domain}_{split}_mpjpe_cm"), r(cm));
-            report.insert(format!("{domain}_{split}_root_relative_mpjpe_cm"), r(rel));
-        }
-    }
-    let eval = serde_json::to_vec_pretty(&report)?;
-    omg::io::atomic::write_atomic(&args.out.join("eval.json"), &eval)?;
     let dir = omg::text::encoder::locate(args.text_model.as_deref())?;
     let model = omg::text::encoder::TextEncoder::load(&dir)?;
     let mut cached = omg::text::cache::CachedEncoder::new(&model, omg::text::cache::default_dir());
-    for domain in ["human", "animal"] {
-        let n = omg::model::library::write(&dataset, &net, domain, &mut cached, &args.out)?;
-        println!("{domain} motion library: {n} windows");
+    let (errors, windows) = train::evaluate::complete(&cfg, &dataset, &args.out, &mut cached)?;
+    for e in errors {
+        println!(
+            "{} autoencoder, {} split: mean joint position error {:.2} cm ({:.2} cm relative to the root)",
+            e.domain, e.split, e.cm, e.root_relative_cm
+        );
     }
+    println!("human motion library: {} windows", windows[0]);
+    println!("animal motion library: {} windows", windows[1]);
     Ok(())
 }
 

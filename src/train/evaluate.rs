@@ -1,5 +1,6 @@
 //! Reconstruction error of each autoencoder on a split: mean joint position error in centimetres
-//! after FK, comparing each window with its encode → decode on the same skeleton.
+//! after FK, comparing each window with its encode → decode on the same skeleton; and
+//! [`complete`], which turns a trained folder into a loadable checkpoint.
 
 use std::path::Path;
 
@@ -29,6 +30,56 @@ pub fn load_network(cfg: &TrainConfig, dataset: &Dataset, dir: &Path) -> Result<
         .map_err(|e| Error::invalid(&path, e.to_string()))?;
     set_weights(&varmap, &weights, &path)?;
     Ok(net)
+}
+
+/// One autoencoder's reconstruction error on one split.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reconstruction {
+    /// `human` or `animal`.
+    pub domain: &'static str,
+    /// `test` or `train`.
+    pub split: &'static str,
+    /// Mean joint position error, centimetres.
+    pub cm: f64,
+    /// The same relative to the root, centimetres.
+    pub root_relative_cm: f64,
+}
+
+/// Completes the checkpoint `omg train` wrote into `dir` (its `model.safetensors`, config and
+/// statistics) so generation can load it: `eval.json` (each autoencoder's reconstruction error on
+/// the test and train splits) and the human and animal motion libraries (`<domain>-library.*`,
+/// captions embedded with `encoder`). Returns the reconstruction errors and each library's
+/// window count.
+pub fn complete(
+    cfg: &TrainConfig,
+    dataset: &Dataset,
+    dir: &Path,
+    encoder: &mut crate::text::cache::CachedEncoder,
+) -> Result<(Vec<Reconstruction>, [usize; 2])> {
+    let net = load_network(cfg, dataset, dir)?;
+    let mut report = serde_json::Map::new();
+    let mut errors = Vec::new();
+    for domain in ["human", "animal"] {
+        for split in ["test", "train"] {
+            let (cm, rel) = reconstruction_cm(&net, dataset, domain, split)?;
+            let r = |v: f64| serde_json::json!((v * 100.0).round() / 100.0);
+            report.insert(format!("{domain}_{split}_mpjpe_cm"), r(cm));
+            report.insert(format!("{domain}_{split}_root_relative_mpjpe_cm"), r(rel));
+            errors.push(Reconstruction {
+                domain,
+                split,
+                cm,
+                root_relative_cm: rel,
+            });
+        }
+    }
+    let eval = serde_json::to_vec_pretty(&report).expect("report serialises");
+    crate::io::atomic::write_atomic(&dir.join("eval.json"), &eval)?;
+    let windows = [
+        crate::model::library::write(dataset, &net, "human", encoder, dir)?,
+        crate::model::library::write(dataset, &net, "animal", encoder, dir)?,
+    ];
+    Ok((errors, windows))
 }
 
 /// Mean joint position error (cm) of `domain`'s autoencoder over the windows of `split`.
