@@ -10,55 +10,19 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 
 use omg::model::network::{Batch, DomainBatch, Kinematic, Network};
-use omg::motion::skeleton_file;
+use omg::model::synthetic;
 use omg::train::config::TrainConfig;
 
 fn randn(shape: &[usize], seed: u64) -> Tensor {
-    let n: usize = shape.iter().product();
-    let mut s = seed;
-    let v: Vec<f32> = (0..n)
-        .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 33) as f64 / (1u64 << 31) as f64 * 2.0 - 1.0) as f32
-        })
-        .collect();
-    Tensor::from_vec(v, shape, &Device::Cpu).expect("tensor")
+    synthetic::noise(shape, seed).expect("tensor")
 }
 
 fn kin(name: &str) -> (Kinematic, usize, [usize; 7]) {
-    let s = skeleton_file::builtin(name).expect("builtin").skeleton;
-    let j = s.len();
-    let offsets: Vec<f32> = s
-        .joints()
-        .iter()
-        .flat_map(|x| x.offset.as_vec3().to_array())
-        .collect();
-    let roles = s.roles().expect("roles");
-    let ee: Vec<u32> = roles.end_effectors.iter().map(|e| e.0 as u32).collect();
-    let dev = Device::Cpu;
-    (
-        Kinematic {
-            parents: s.joints().iter().map(|x| x.parent.map(|p| p.0)).collect(),
-            offsets: Tensor::from_vec(offsets, (j, 3), &dev).expect("t"),
-            end_effectors: Tensor::from_vec(ee, 5, &dev).expect("t"),
-            height: 1.0,
-            mean: Tensor::zeros((j + 1, 6), DType::F32, &dev).expect("t"),
-            std: Tensor::ones((j + 1, 6), DType::F32, &dev).expect("t"),
-        },
-        j,
-        roles.primal.map(|p| p.0),
-    )
+    synthetic::kinematic(name).expect("built-in skeleton")
 }
 
 fn domain(j: usize, b: usize, t: usize) -> DomainBatch {
-    DomainBatch {
-        x: randn(&[b, t, j + 1, 6], 1),
-        mask: Tensor::ones((b, t), DType::F32, &Device::Cpu).expect("t"),
-        offsets: randn(&[b, j + 1, 3], 2),
-        text: randn(&[b, 384], 3),
-    }
+    synthetic::domain_batch(j, b, t, 0, 1).expect("batch")
 }
 
 fn main() {

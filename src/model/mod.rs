@@ -9,6 +9,7 @@
 //! - [`features`]: clips to normalised network features and back.
 //! - [`weights`]: building the network, seeded initialisation, loading a checkpoint's weights.
 //! - [`library`]: the motion libraries a checkpoint ships (E_h / E_a latents with captions).
+//! - [`synthetic`]: seeded random inputs for tests and benchmarks.
 
 pub mod autoencoder;
 pub mod features;
@@ -16,6 +17,7 @@ pub mod kinematics;
 pub mod layers;
 pub mod library;
 pub mod network;
+pub mod synthetic;
 pub mod text_decoder;
 pub mod weights;
 

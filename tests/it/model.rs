@@ -9,54 +9,21 @@ use omg::data::features;
 use omg::model::autoencoder::MotionAutoencoder;
 use omg::model::kinematics;
 use omg::model::network::{Batch, DomainBatch, Kinematic, Network};
+use omg::model::synthetic;
 use omg::model::text_decoder::TextDecoder;
 use omg::model::ModelConfig;
 use omg::motion::{fk, skeleton_file, Clip};
 
 fn randn(shape: &[usize], seed: u64) -> Tensor {
-    let n: usize = shape.iter().product();
-    let mut s = seed;
-    let v: Vec<f32> = (0..n)
-        .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 33) as f64 / (1u64 << 31) as f64 * 2.0 - 1.0) as f32
-        })
-        .collect();
-    Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
+    synthetic::noise(shape, seed).unwrap()
 }
 
 fn kinematic(name: &str) -> (Kinematic, usize, [usize; 7]) {
-    let s = skeleton_file::builtin(name).unwrap().skeleton;
-    let j = s.len();
-    let offsets: Vec<f32> = s
-        .joints()
-        .iter()
-        .flat_map(|x| x.offset.as_vec3().to_array())
-        .collect();
-    let roles = s.roles().unwrap();
-    let ee: Vec<u32> = roles.end_effectors.iter().map(|e| e.0 as u32).collect();
-    let k = Kinematic {
-        parents: s.joints().iter().map(|x| x.parent.map(|p| p.0)).collect(),
-        offsets: Tensor::from_vec(offsets, (j, 3), &Device::Cpu).unwrap(),
-        end_effectors: Tensor::from_vec(ee, 5, &Device::Cpu).unwrap(),
-        height: 1.0,
-        mean: Tensor::zeros((j + 1, 6), DType::F32, &Device::Cpu).unwrap(),
-        std: Tensor::ones((j + 1, 6), DType::F32, &Device::Cpu).unwrap(),
-    };
-    (k, j, roles.primal.map(|p| p.0))
+    synthetic::kinematic(name).unwrap()
 }
 
 fn domain(j: usize, b: usize, t: usize, seed: u64) -> DomainBatch {
-    let mut mask = vec![1f32; b * t];
-    mask[t - 3..t].iter_mut().for_each(|m| *m = 0.0);
-    DomainBatch {
-        x: randn(&[b, t, j + 1, 6], seed),
-        mask: Tensor::from_vec(mask, (b, t), &Device::Cpu).unwrap(),
-        offsets: randn(&[b, j + 1, 3], seed + 1),
-        text: randn(&[b, 384], seed + 2),
-    }
+    synthetic::domain_batch(j, b, t, 3, seed).unwrap()
 }
 
 #[test]
@@ -109,6 +76,44 @@ fn every_parameter_receives_a_gradient() {
     }
     missing.sort();
     assert!(missing.is_empty(), "no gradient for {missing:?}");
+}
+
+#[test]
+fn the_loss_falls_when_one_batch_is_fitted_again_and_again() {
+    let cfg = ModelConfig::smoke();
+    let varmap = VarMap::new();
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let (hk, hj, hp) = kinematic("human-bandai");
+    let (ak, aj, ap) = kinematic("dog-mann");
+    let net = Network::new(&cfg, (hj, hp), (aj, ap), vb).unwrap();
+    let batch = Batch {
+        human: domain(hj, 2, 16, 1),
+        animal: domain(aj, 2, 12, 5),
+        swapped_text: randn(&[2, 384], 9),
+        species_offsets: randn(&[2, aj + 1, 3], 11),
+        human_fk: hk,
+        species_fk: ak,
+    };
+    let vars = omg::model::weights::sorted_vars(&varmap);
+    let mut adam = omg::train::adam::Adam::new(
+        vars,
+        omg::train::adam::AdamConfig {
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 0.0,
+        },
+    )
+    .unwrap();
+    let mut totals = Vec::new();
+    for _ in 0..25 {
+        let (total, terms) = net.losses(&batch).unwrap();
+        totals.push(terms.total);
+        adam.step(&total.backward().unwrap()).unwrap();
+    }
+    let (first, last) = (totals[0], *totals.last().unwrap());
+    assert!(last < 0.7 * first, "loss {first} → {last}: {totals:?}");
 }
 
 #[test]
