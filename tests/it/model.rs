@@ -26,8 +26,9 @@ fn domain(j: usize, b: usize, t: usize, seed: u64) -> DomainBatch {
     synthetic::domain_batch(j, b, t, 3, seed).unwrap()
 }
 
-#[test]
-fn every_parameter_receives_a_gradient() {
+/// The smoke-sized network (human-bandai and dog-mann) with its variables, and a random batch of
+/// two windows a domain.
+fn smoke_network() -> (VarMap, Network, Batch) {
     let cfg = ModelConfig::smoke();
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
@@ -42,6 +43,12 @@ fn every_parameter_receives_a_gradient() {
         human_fk: hk,
         species_fk: ak,
     };
+    (varmap, net, batch)
+}
+
+#[test]
+fn every_parameter_receives_a_gradient() {
+    let (varmap, net, batch) = smoke_network();
     let (total, terms) = net.losses(&batch).unwrap();
     assert!(
         terms.total.is_finite() && terms.ee > 0.0 && terms.cons > 0.0,
@@ -80,20 +87,7 @@ fn every_parameter_receives_a_gradient() {
 
 #[test]
 fn the_loss_falls_when_one_batch_is_fitted_again_and_again() {
-    let cfg = ModelConfig::smoke();
-    let varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let (hk, hj, hp) = kinematic("human-bandai");
-    let (ak, aj, ap) = kinematic("dog-mann");
-    let net = Network::new(&cfg, (hj, hp), (aj, ap), vb).unwrap();
-    let batch = Batch {
-        human: domain(hj, 2, 16, 1),
-        animal: domain(aj, 2, 12, 5),
-        swapped_text: randn(&[2, 384], 9),
-        species_offsets: randn(&[2, aj + 1, 3], 11),
-        human_fk: hk,
-        species_fk: ak,
-    };
+    let (varmap, net, batch) = smoke_network();
     let vars = omg::model::weights::sorted_vars(&varmap);
     let mut adam = omg::train::adam::Adam::new(
         vars,
