@@ -548,3 +548,51 @@ fn human_motion_files_drive_the_animal() {
         text(&r)
     );
 }
+
+#[test]
+fn previews_are_listed_with_their_hashes_and_a_rerun_keeps_them() {
+    if !have_text_model() {
+        eprintln!("skipping: the text model is not installed (scripts/setup.sh)");
+        return;
+    }
+    let dir = scratch();
+    let job = dir.path().join("job.toml");
+    std::fs::write(
+        &job,
+        "[defaults]\nseconds = 1\nfps = 10\nformats = [\"bvh\"]\n\n[[job]]\nname = \"p\"\nprompts = [\"a dog walks\"]\nspecies = [\"dog\", \"cat\"]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let args = [
+        "batch",
+        job.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--previews",
+        "--progress",
+        "none",
+    ];
+    let run = omg(&args);
+    assert!(run.status.success(), "{}", text(&run));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    for task in manifest["tasks"].as_array().unwrap() {
+        let files = task["files"].as_array().unwrap();
+        let formats: Vec<&str> = files
+            .iter()
+            .map(|f| f["format"].as_str().unwrap())
+            .collect();
+        assert_eq!(formats, ["bvh", "png", "gif"], "{task}");
+        for f in files {
+            let bytes = std::fs::read(out.join(f["path"].as_str().unwrap())).unwrap();
+            assert_eq!(f["sha256"], omg::batch::manifest::sha256(&bytes).as_str());
+        }
+    }
+    let page = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(page.matches("class=\"card\"").count(), 2);
+    // A rerun finds every task done, previews included, and rewrites nothing.
+    let before = tree(&out);
+    let again = omg(&args);
+    assert!(again.status.success(), "{}", text(&again));
+    assert_eq!(tree(&out), before);
+}
