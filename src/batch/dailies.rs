@@ -5,8 +5,9 @@
 //! rebuilds it from a merged manifest.
 //!
 //! Opened with `?selftest` the page checks itself once loaded (every thumbnail decoded, every
-//! filter shows some cards and hides others, no script errors) and writes the result as JSON
-//! into `<pre id="selftest">`, for a headless browser to read back.
+//! filter shows some cards and hides others, no script error, failed resource load or
+//! `console.error`) and writes the result as JSON into `<pre id="selftest">`, for a headless
+//! browser to read back.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -180,7 +181,12 @@ display:flex;align-items:center;justify-content:center;text-align:center;color:#
 
 const SCRIPT: &str = r#"
 var errors = [];
-window.addEventListener('error', function (e) { errors.push(String(e.message)); });
+window.addEventListener('error', function (e) { errors.push(String(e.message || e.type)); }, true);
+var consoleError = console.error;
+console.error = function () {
+  errors.push(Array.prototype.join.call(arguments, ' '));
+  consoleError.apply(console, arguments);
+};
 function apply() {
   var want = {};
   ['job', 'species', 'source'].forEach(function (k) { want[k] = document.getElementById(k).value; });
