@@ -13,7 +13,8 @@ use omg::{Clip, Skeleton};
 /// Arguments of `omg preview`.
 #[derive(Debug, Args)]
 pub struct PreviewArgs {
-    /// A BVH file, or a batch's `manifest.json` with `--task` (its BVH is previewed).
+    /// A BVH or glTF binary (.glb) file, or a batch's `manifest.json` with `--task` (its BVH, else
+    /// its .glb, is previewed).
     input: PathBuf,
     /// The task's id in the manifest (e.g. `a-dog-sits-down-dog-s0`).
     #[arg(long)]
@@ -75,10 +76,10 @@ pub fn run(args: PreviewArgs) -> anyhow::Result<()> {
     if !(args.scale.is_finite() && args.scale > 0.0) {
         bail!("--scale {}: expected a positive number", args.scale);
     }
-    let (bvh, task_caption) = input(&args)?;
-    let file = omg::io::bvh::read(&bvh, omg::io::bvh::ReadOptions::default())?;
-    let skeleton = with_known_roles(file.skeleton.scaled(args.scale));
-    let clip = file.clip.scaled(args.scale);
+    let (path, task_caption) = input(&args)?;
+    let (skeleton, clip) = read(&path)?;
+    let skeleton = with_known_roles(skeleton.scaled(args.scale));
+    let clip = clip.scaled(args.scale);
     let caption = args.caption.clone().or(task_caption);
     let style = match args.style {
         StyleArg::Body => Style::Body,
@@ -164,14 +165,39 @@ fn input(args: &PreviewArgs) -> anyhow::Result<(PathBuf, Option<String>)> {
                 ids.join(", ")
             )
         })?;
-    let file = task.files.iter().find(|f| f.format == "bvh").with_context(|| {
-        format!(
-            "{}: task '{id}' wrote no BVH file (previews read BVH; run it with bvh among its formats)",
-            args.input.display()
-        )
-    })?;
+    let file = ["bvh", "glb"]
+        .iter()
+        .find_map(|fmt| task.files.iter().find(|f| f.format == *fmt))
+        .with_context(|| {
+            format!(
+                "{}: task '{id}' wrote no BVH or .glb file (previews read those; run it with bvh or glb among its formats)",
+                args.input.display()
+            )
+        })?;
     let dir = args.input.parent().unwrap_or(Path::new("."));
     Ok((dir.join(&file.path), Some(task.prompt.clone())))
+}
+
+/// The skeleton and clip of a BVH or .glb file.
+fn read(path: &Path) -> anyhow::Result<(Skeleton, Clip)> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("glb") => {
+            let bytes = std::fs::read(path).map_err(|e| omg::Error::io(path, e))?;
+            Ok(omg::io::glb_read::read(&bytes, path)?)
+        }
+        Some("usda" | "usd" | "usdc") => bail!(
+            "{}: USD files are not read by omg preview yet (preview the task's .bvh or .glb)",
+            path.display()
+        ),
+        _ => {
+            let file = omg::io::bvh::read(path, omg::io::bvh::ReadOptions::default())?;
+            Ok((file.skeleton, file.clip))
+        }
+    }
 }
 
 /// `skeleton` with the roles (limb ends, facing) of the built-in skeleton whose joints have

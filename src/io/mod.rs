@@ -12,6 +12,7 @@
 pub mod atomic;
 pub mod bvh;
 pub mod glb;
+pub mod glb_read;
 pub mod mesh;
 pub mod names;
 pub mod npy;

@@ -218,3 +218,38 @@ fn a_batch_task_is_previewed_by_id_with_its_prompt() {
     assert_eq!(run.status.code(), Some(2));
     assert!(text(&run).contains("no task 'nope'"), "{}", text(&run));
 }
+
+#[test]
+fn a_glb_previews_like_its_bvh_and_usd_is_refused_clearly() {
+    let dir = scratch();
+    let (skeleton, clip) = walker();
+    let glb = dir.path().join("walk.glb");
+    write_file(&glb, &skeleton, &clip, &ExportOptions::default()).unwrap();
+    let png = dir.path().join("glb.png");
+    let run = omg(&[
+        "preview",
+        glb.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+        "--frames",
+        "3",
+    ]);
+    assert!(run.status.success(), "{}", text(&run));
+    let (w, h, rgb) = read_png(&png);
+    let (_, n) = ink(&rgb, w, (0, 0, w, h));
+    assert!(n > 300, "{n} pixels of ink");
+    let usda = dir.path().join("walk.usda");
+    write_file(&usda, &skeleton, &clip, &ExportOptions::default()).unwrap();
+    let run = omg(&[
+        "preview",
+        usda.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(
+        text(&run).contains("USD files are not read"),
+        "{}",
+        text(&run)
+    );
+}
