@@ -13,8 +13,8 @@ use omg::{Clip, Skeleton};
 /// Arguments of `omg preview`.
 #[derive(Debug, Args)]
 pub struct PreviewArgs {
-    /// A BVH or glTF binary (.glb) file, or a batch's `manifest.json` with `--task` (its BVH, else
-    /// its .glb, is previewed).
+    /// A BVH, glTF binary (.glb) or USD ASCII (.usda, as omg writes it) file, or a batch's
+    /// `manifest.json` with `--task` (its BVH, else its .glb, else its .usda, is previewed).
     input: PathBuf,
     /// The task's id in the manifest (e.g. `a-dog-sits-down-dog-s0`).
     #[arg(long)]
@@ -165,12 +165,12 @@ fn input(args: &PreviewArgs) -> anyhow::Result<(PathBuf, Option<String>)> {
                 ids.join(", ")
             )
         })?;
-    let file = ["bvh", "glb"]
+    let file = ["bvh", "glb", "usda"]
         .iter()
         .find_map(|fmt| task.files.iter().find(|f| f.format == *fmt))
         .with_context(|| {
             format!(
-                "{}: task '{id}' wrote no BVH or .glb file (previews read those; run it with bvh or glb among its formats)",
+                "{}: task '{id}' wrote no .bvh, .glb or .usda file to preview",
                 args.input.display()
             )
         })?;
@@ -178,7 +178,7 @@ fn input(args: &PreviewArgs) -> anyhow::Result<(PathBuf, Option<String>)> {
     Ok((dir.join(&file.path), Some(task.prompt.clone())))
 }
 
-/// The skeleton and clip of a BVH or .glb file.
+/// The skeleton and clip of a BVH, .glb or omg .usda file.
 fn read(path: &Path) -> anyhow::Result<(Skeleton, Clip)> {
     let ext = path
         .extension()
@@ -189,8 +189,12 @@ fn read(path: &Path) -> anyhow::Result<(Skeleton, Clip)> {
             let bytes = std::fs::read(path).map_err(|e| omg::Error::io(path, e))?;
             Ok(omg::io::glb_read::read(&bytes, path)?)
         }
-        Some("usda" | "usd" | "usdc") => bail!(
-            "{}: USD files are not read by omg preview yet (preview the task's .bvh or .glb)",
+        Some("usda") => {
+            let text = std::fs::read_to_string(path).map_err(|e| omg::Error::io(path, e))?;
+            Ok(omg::io::usda_read::read(&text, path)?)
+        }
+        Some("usd" | "usdc" | "usdz") => bail!(
+            "{}: binary USD is not read by omg preview (expected omg's .usda, a .bvh or a .glb)",
             path.display()
         ),
         _ => {

@@ -17,6 +17,7 @@ pub mod mesh;
 pub mod names;
 pub mod npy;
 pub mod usda;
+pub mod usda_read;
 
 use std::path::Path;
 

@@ -220,7 +220,7 @@ fn a_batch_task_is_previewed_by_id_with_its_prompt() {
 }
 
 #[test]
-fn a_glb_previews_like_its_bvh_and_usd_is_refused_clearly() {
+fn a_glb_and_a_usda_preview_and_binary_usd_is_refused_clearly() {
     let dir = scratch();
     let (skeleton, clip) = walker();
     let glb = dir.path().join("walk.glb");
@@ -240,15 +240,33 @@ fn a_glb_previews_like_its_bvh_and_usd_is_refused_clearly() {
     assert!(n > 300, "{n} pixels of ink");
     let usda = dir.path().join("walk.usda");
     write_file(&usda, &skeleton, &clip, &ExportOptions::default()).unwrap();
-    let run = omg(&[
+    let from_usd = dir.path().join("usda.png");
+    let args = [
         "preview",
         usda.to_str().unwrap(),
+        "-o",
+        from_usd.to_str().unwrap(),
+        "--frames",
+        "3",
+    ];
+    let run = omg(&args);
+    assert!(run.status.success(), "{}", text(&run));
+    // The same poses from either file (glTF and USD both store no end sites).
+    assert_eq!(
+        std::fs::read(&from_usd).unwrap(),
+        std::fs::read(&png).unwrap()
+    );
+    let usdc = dir.path().join("walk.usdc");
+    std::fs::write(&usdc, b"PXR-USDC").unwrap();
+    let run = omg(&[
+        "preview",
+        usdc.to_str().unwrap(),
         "-o",
         png.to_str().unwrap(),
     ]);
     assert_eq!(run.status.code(), Some(2));
     assert!(
-        text(&run).contains("USD files are not read"),
+        text(&run).contains("binary USD is not read"),
         "{}",
         text(&run)
     );
