@@ -51,10 +51,6 @@ pub const TURNED: f32 = 0.5;
 /// Travel across the first heading (metres) over which a window shows a sideways walk's side.
 pub const SIDESTEP: f32 = 0.2;
 
-/// Travel (standing heights, over the window) below which a window does not show the backward or
-/// sideways walk its caption names.
-pub const PATH_SHOWN: f32 = 0.5;
-
 /// Rise of a limb end (÷ standing height) over which a window shows a raised or kicking side.
 pub const LIMB_RISE: f32 = 0.3;
 
@@ -336,7 +332,7 @@ impl Library {
                     .captions
                     .iter()
                     .map(|c| {
-                        let mut c = library.shown(i, cues(c));
+                        let mut c = cues(c);
                         c.side = c.side.or_else(|| library.motion_side(i, &c));
                         c
                     })
@@ -382,31 +378,6 @@ impl Library {
             .collect();
         out.sort_by(|a, b| b.score.total_cmp(&a.score));
         out
-    }
-
-    /// `c` (a caption of entry `i`) without the path actions its window's motion does not show:
-    /// a backward or sideways walk that covers under [`PATH_SHOWN`] standing heights that way
-    /// (a window whose caption says "backs up" for its last second barely moves back).
-    pub fn shown(&self, i: usize, c: Cues) -> Cues {
-        let Some(t) = self.track(i, 0).filter(|t| t.len() > 1) else {
-            return c;
-        };
-        let mut heights: Vec<f32> = t.iter().map(|r| r[3]).collect();
-        heights.sort_by(f32::total_cmp);
-        let height = heights[heights.len() / 2].max(1e-3);
-        let (a, b) = (t[0], t[t.len() - 1]);
-        let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
-        // Facing (sin h, cos h) in x, z; its left (cos h, −sin h).
-        let forward = (dx * a[2].sin() + dz * a[2].cos()) / height;
-        let left = (dx * a[2].cos() - dz * a[2].sin()) / height;
-        let mut c = c;
-        if c.has(Action::Backward) && -forward < PATH_SHOWN {
-            c = c.without(Action::Backward);
-        }
-        if c.has(Action::Sideways) && left.abs() < PATH_SHOWN {
-            c = c.without(Action::Sideways);
-        }
-        c
     }
 
     /// The side entry `i`'s motion shows for the actions `c` names, where its caption names

@@ -107,12 +107,6 @@ impl Cues {
         matches!((self.side, other.side), (Some(a), Some(b)) if a != b)
     }
 
-    /// The same cues without `a`.
-    pub fn without(mut self, a: Action) -> Cues {
-        self.actions &= !bit(a);
-        self
-    }
-
     fn add(&mut self, a: Action) {
         self.actions |= bit(a);
     }
