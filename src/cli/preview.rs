@@ -147,6 +147,7 @@ fn input(args: &PreviewArgs) -> anyhow::Result<(PathBuf, Option<String>)> {
         return Ok((args.input.clone(), None));
     };
     let manifest = Manifest::read(&args.input)?;
+    omg::batch::dailies::check_version(&manifest, &args.input)?;
     let task = manifest
         .tasks
         .iter()

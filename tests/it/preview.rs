@@ -217,6 +217,23 @@ fn a_batch_task_is_previewed_by_id_with_its_prompt() {
     ]);
     assert_eq!(run.status.code(), Some(2));
     assert!(text(&run).contains("no task 'nope'"), "{}", text(&run));
+    // A manifest from a newer omg is refused, not half understood.
+    let mut m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+    m["omg_version"] = "99.0.0".into();
+    std::fs::write(&manifest, serde_json::to_vec(&m).unwrap()).unwrap();
+    let newer = dir.path().join("newer.png");
+    let run = omg(&[
+        "preview",
+        manifest.to_str().unwrap(),
+        "--task",
+        "a-dog-walks-forward-s0",
+        "-o",
+        newer.to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(text(&run).contains("newer than this omg"), "{}", text(&run));
+    assert!(!newer.exists());
 }
 
 #[test]
