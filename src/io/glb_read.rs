@@ -188,36 +188,13 @@ pub fn read(bytes: &[u8], path: &Path) -> Result<(Skeleton, Clip)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::{encode, ExportOptions, Format};
-    use crate::motion::fk;
-    use crate::species;
+    use crate::io::{round_trip, Format};
 
     #[test]
     fn a_written_glb_reads_back_to_the_same_poses() {
-        let skeleton = species::find("fox").unwrap().skeleton().unwrap();
-        let n = skeleton.len();
-        let y = skeleton.joints()[0].offset.y;
-        let (mut root, mut rotations) = (Vec::new(), Vec::new());
-        for f in 0..12 {
-            let t = f as f64 / 24.0;
-            root.push(DVec3::new(0.1 * t, y, 0.7 * t));
-            rotations
-                .extend((0..n).map(|j| DQuat::from_rotation_x(0.3 * (t * 5.0 + j as f64).sin())));
-        }
-        let clip = Clip::new(24.0, n, root, rotations).unwrap();
-        let bytes = encode(Format::Glb, &skeleton, &clip, &ExportOptions::default()).unwrap();
-        let (s, c) = read(&bytes, Path::new("x.glb")).unwrap();
-        assert_eq!((c.frames(), c.fps(), s.len()), (12, 24.0, n));
-        let names: Vec<&str> = s.joints().iter().map(|j| j.name.as_str()).collect();
-        let want: Vec<&str> = skeleton.joints().iter().map(|j| j.name.as_str()).collect();
-        assert_eq!(names, want);
-        let (a, b) = (fk::positions(&skeleton, &clip), fk::positions(&s, &c));
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(p, q)| (*p - *q).length())
-            .fold(0.0, f64::max);
+        let (worst, s, c) = round_trip("fox", Format::Glb, |b| read(b, Path::new("x.glb")));
         assert!(worst < 1e-5, "{worst} m");
+        assert_eq!((c.frames(), c.fps(), s.len()), (12, 24.0, 21));
         assert!(read(b"glTF\x01\0\0\0", Path::new("x.glb")).is_err());
     }
 }

@@ -123,3 +123,48 @@ pub fn write_file(
     let bytes = encode(Format::of_path(path)?, skeleton, clip, options)?;
     atomic::write_atomic(path, &bytes)
 }
+
+/// Round trips for the readers: `format`'s bytes of a 12-frame 24 fps clip of `species` (its root
+/// travelling, every joint swaying), read back by `read`; the worst FK position difference,
+/// metres, and the clip read back.
+#[cfg(test)]
+pub(crate) fn round_trip(
+    species: &str,
+    format: Format,
+    read: impl Fn(&[u8]) -> Result<(Skeleton, Clip)>,
+) -> (f64, Skeleton, Clip) {
+    use glam::{DQuat, DVec3};
+    let skeleton = crate::species::find(species).unwrap().skeleton().unwrap();
+    let n = skeleton.len();
+    let y = skeleton.joints()[0].offset.y;
+    let (mut root, mut rotations) = (Vec::new(), Vec::new());
+    for f in 0..12 {
+        let t = f as f64 / 24.0;
+        root.push(DVec3::new(0.1 * t, y, 0.7 * t));
+        rotations.extend((0..n).map(|j| {
+            DQuat::from_rotation_x(0.3 * (t * 5.0 + j as f64).sin())
+                * DQuat::from_rotation_z(0.1 * j as f64)
+        }));
+    }
+    let clip = Clip::new(24.0, n, root, rotations).unwrap();
+    let bytes = encode(format, &skeleton, &clip, &ExportOptions::default()).unwrap();
+    let (s, c) = read(&bytes).unwrap();
+    let (a, b) = (
+        crate::motion::fk::positions(&skeleton, &clip),
+        crate::motion::fk::positions(&s, &c),
+    );
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (*p - *q).length())
+        .fold(0.0, f64::max);
+    assert_eq!(
+        s.joints().iter().map(|j| &j.name).collect::<Vec<_>>(),
+        skeleton
+            .joints()
+            .iter()
+            .map(|j| &j.name)
+            .collect::<Vec<_>>()
+    );
+    (worst, s, c)
+}

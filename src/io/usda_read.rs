@@ -120,33 +120,14 @@ pub fn read(text: &str, path: &Path) -> Result<(Skeleton, Clip)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::{encode, ExportOptions, Format};
-    use crate::motion::fk;
-    use crate::species;
+    use crate::io::{round_trip, Format};
 
     #[test]
     fn a_written_usda_reads_back_to_the_same_poses() {
-        let skeleton = species::find("horse").unwrap().skeleton().unwrap();
-        let n = skeleton.len();
-        let y = skeleton.joints()[0].offset.y;
-        let (mut root, mut rotations) = (Vec::new(), Vec::new());
-        for f in 0..10 {
-            let t = f as f64 / 30.0;
-            root.push(DVec3::new(-0.2 * t, y, 1.1 * t));
-            rotations
-                .extend((0..n).map(|j| DQuat::from_rotation_z(0.2 * (t * 7.0 + j as f64).cos())));
-        }
-        let clip = Clip::new(30.0, n, root, rotations).unwrap();
-        let bytes = encode(Format::Usda, &skeleton, &clip, &ExportOptions::default()).unwrap();
-        let (s, c) = read(std::str::from_utf8(&bytes).unwrap(), Path::new("x.usda")).unwrap();
-        assert_eq!((c.frames(), c.fps(), s.len()), (10, 30.0, n));
-        let (a, b) = (fk::positions(&skeleton, &clip), fk::positions(&s, &c));
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(p, q)| (*p - *q).length())
-            .fold(0.0, f64::max);
+        let text = |b: &[u8]| read(std::str::from_utf8(b).unwrap(), Path::new("x.usda"));
+        let (worst, s, c) = round_trip("horse", Format::Usda, text);
         assert!(worst < 1e-4, "{worst} m");
+        assert_eq!((c.frames(), c.fps(), s.len()), (12, 24.0, 21));
         assert!(read("#usda 1.0\n", Path::new("x.usda")).is_err());
     }
 }
