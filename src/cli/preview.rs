@@ -7,6 +7,7 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 
 use omg::batch::manifest::Manifest;
+use omg::io::atomic::write_atomic;
 use omg::preview::{self, encode, scene::Style, AnimationOptions, SheetOptions};
 use omg::{Clip, Skeleton};
 
@@ -100,7 +101,7 @@ pub fn run(args: PreviewArgs) -> anyhow::Result<()> {
                 caption,
             };
             let sheet = preview::sheet(&skeleton, &clip, &opts)?;
-            encode::write(&args.out, &encode::png(&sheet)?)?;
+            write_atomic(&args.out, &encode::png(&sheet)?)?;
         }
         Some(e @ ("gif" | "mp4")) => {
             let opts = AnimationOptions {
@@ -109,9 +110,9 @@ pub fn run(args: PreviewArgs) -> anyhow::Result<()> {
                 style,
                 caption,
             };
-            let frames = animate(&skeleton, &clip, &opts)?;
+            let frames = preview::animation(&skeleton, &clip, &opts)?;
             if e == "gif" {
-                encode::write(&args.out, &encode::gif(&frames, opts.fps)?)?;
+                write_atomic(&args.out, &encode::gif(&frames, opts.fps)?)?;
             } else {
                 encode::mp4(&frames, opts.fps, &args.out)?;
             }
@@ -123,14 +124,6 @@ pub fn run(args: PreviewArgs) -> anyhow::Result<()> {
     }
     println!("wrote {}", args.out.display());
     Ok(())
-}
-
-fn animate(
-    skeleton: &Skeleton,
-    clip: &Clip,
-    opts: &AnimationOptions,
-) -> anyhow::Result<Vec<omg::preview::canvas::Canvas>> {
-    Ok(preview::animation(skeleton, clip, opts)?)
 }
 
 /// The BVH to preview and the caption its task gives: the input itself, or the BVH of the

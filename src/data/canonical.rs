@@ -63,12 +63,18 @@ pub fn contacts_of(skeleton: &Skeleton) -> Vec<JointId> {
 /// Standing height of `skeleton`: its rest root height above the lowest rest contact point,
 /// metres (at least 1 mm).
 pub fn standing_height(skeleton: &Skeleton) -> f64 {
+    rest_height(skeleton, JointId(0))
+}
+
+/// Height of `joint` above the lowest rest contact point of `skeleton` at rest, metres (at
+/// least 1 mm).
+pub fn rest_height(skeleton: &Skeleton, joint: JointId) -> f64 {
     let rest = crate::motion::fk::rest_world(skeleton);
     let floor = contact_points(skeleton, &rest, &contacts_of(skeleton))
         .iter()
         .map(|p| p.y)
         .fold(f64::INFINITY, f64::min);
-    (rest[0].translation.y - floor).max(1e-3)
+    (rest[joint.0].translation.y - floor).max(1e-3)
 }
 
 /// Heading of frame `frame` (radians about +Y, 0 = facing +Z).

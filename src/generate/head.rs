@@ -11,6 +11,7 @@ use glam::{DQuat, DVec3};
 
 use crate::error::Result;
 use crate::motion::fk::{self, Transform};
+use crate::motion::repose::body_right;
 use crate::motion::{Clip, Skeleton};
 
 use super::limbs::reach;
@@ -72,7 +73,7 @@ pub fn lower(skeleton: &Skeleton, clip: &Clip, drops: &[f64]) -> Result<Clip> {
     };
     // The pitch direction that lowers the head at rest.
     let rest = fk::rest_world(skeleton);
-    let right = rest_right(&rest, across);
+    let right = body_right(&rest, across);
     let way = if pitched(&rest, right, 0.3).0 < pitched(&rest, -right, 0.3).0 {
         1.0
     } else {
@@ -87,7 +88,7 @@ pub fn lower(skeleton: &Skeleton, clip: &Clip, drops: &[f64]) -> Result<Clip> {
             continue;
         }
         fk::pose_world(skeleton, clip, f, &mut w);
-        let axis = rest_right(&w, across) * way;
+        let axis = body_right(&w, across) * way;
         let angle = reach(|a| -pitched(&w, axis, a).0, want);
         rotations[f * joints + neck.0] = pitched(&w, axis, angle).1;
     }
@@ -101,29 +102,9 @@ pub fn lower(skeleton: &Skeleton, clip: &Clip, drops: &[f64]) -> Result<Clip> {
 
 /// Height of `skeleton`'s head joint above its paws at rest, metres.
 pub fn rest_height(skeleton: &Skeleton) -> f64 {
-    let rest = fk::rest_world(skeleton);
-    let floor = crate::data::canonical::lowest_contacts(
-        skeleton,
-        &Clip::rest(
-            skeleton,
-            crate::data::canonical::FPS,
-            1,
-            skeleton.joints()[0].offset,
-        )
-        .expect("one rest frame"),
-    )[0];
-    skeleton
-        .roles()
-        .map_or(0.0, |r| rest[r.primal[3].0].translation.y - floor)
-        .max(1e-3)
-}
-
-/// The body's horizontal right axis in pose `w`, from the `across` joints (left hind, right
-/// hind, left front, right front).
-fn rest_right(w: &[Transform], across: [crate::motion::JointId; 4]) -> DVec3 {
-    let [lh, rh, ls, rs] = across.map(|j| w[j.0].translation);
-    let right = ((rh - lh) + (rs - ls)) * DVec3::new(1.0, 0.0, 1.0);
-    right.try_normalize().unwrap_or(DVec3::NEG_X)
+    skeleton.roles().map_or(1e-3, |r| {
+        crate::data::canonical::rest_height(skeleton, r.primal[3])
+    })
 }
 
 #[cfg(test)]

@@ -157,9 +157,7 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
             continue;
         }
         fk::pose_world(skeleton, clip, f, &mut w);
-        let [lh, rh, ls, rs] = across.map(|j| w[j.0].translation);
-        let right = ((rh - lh) + (rs - ls)) * DVec3::new(1.0, 0.0, 1.0);
-        let right = right.try_normalize().unwrap_or(DVec3::NEG_X);
+        let right = crate::motion::repose::body_right(&w, across);
         for (k, leg) in legs.iter().enumerate() {
             let Some(leg) = leg.as_ref().filter(|_| want[k] > 1e-4) else {
                 continue;

@@ -40,55 +40,49 @@ pub enum NameSide {
 
 /// The side `name` names, if any (the patterns of [`partners`]).
 pub fn side_of(name: &str) -> Option<NameSide> {
-    let left = ["Left", "left"]
-        .iter()
-        .any(|a| name.starts_with(a) || name.ends_with(a))
-        || name.ends_with("_L")
-        || name.ends_with(".L");
-    let right = ["Right", "right"]
-        .iter()
-        .any(|a| name.starts_with(a) || name.ends_with(a))
-        || name.ends_with("_R")
-        || name.ends_with(".R");
-    let mut chars = name.chars();
-    let first = chars.next();
-    let capital = chars.next().is_some_and(|c| c.is_uppercase());
-    match (left, right, first) {
-        (true, false, _) => Some(NameSide::Left),
-        (false, true, _) => Some(NameSide::Right),
-        (false, false, Some('L')) if capital => Some(NameSide::Left),
-        (false, false, Some('R')) if capital => Some(NameSide::Right),
-        _ => None,
-    }
+    named_side(name).map(|(side, _)| side)
 }
 
 /// The name of the other side's joint, if `name` names a side.
 fn counterpart(name: &str) -> Option<String> {
-    let swaps: [(&str, &str); 4] = [
-        ("Left", "Right"),
-        ("Right", "Left"),
-        ("left", "right"),
-        ("right", "left"),
+    named_side(name).map(|(_, other)| other)
+}
+
+/// The side `name` names and the name of its other-side twin: the first rule that matches of
+/// `Left…`/`…Left` (and `Right`, `left`, `right`), `…_L`/`….L` (and R), `L`/`R` before a capital.
+fn named_side(name: &str) -> Option<(NameSide, String)> {
+    use NameSide::{Left, Right};
+    let words = [
+        ("Left", "Right", Left),
+        ("Right", "Left", Right),
+        ("left", "right", Left),
+        ("right", "left", Right),
     ];
-    for (a, b) in swaps {
-        if let Some(rest) = name.strip_prefix(a) {
-            return Some(format!("{b}{rest}"));
+    for (this, other, side) in words {
+        if let Some(rest) = name.strip_prefix(this) {
+            return Some((side, format!("{other}{rest}")));
         }
-        if let Some(head) = name.strip_suffix(a) {
-            return Some(format!("{head}{b}"));
+        if let Some(head) = name.strip_suffix(this) {
+            return Some((side, format!("{head}{other}")));
         }
     }
-    for (a, b) in [("_L", "_R"), ("_R", "_L"), (".L", ".R"), (".R", ".L")] {
-        if let Some(head) = name.strip_suffix(a) {
-            return Some(format!("{head}{b}"));
+    let suffixes = [
+        ("_L", "_R", Left),
+        ("_R", "_L", Right),
+        (".L", ".R", Left),
+        (".R", ".L", Right),
+    ];
+    for (this, other, side) in suffixes {
+        if let Some(head) = name.strip_suffix(this) {
+            return Some((side, format!("{head}{other}")));
         }
     }
     let mut chars = name.chars();
     let first = chars.next()?;
     let capital = chars.next().is_some_and(|c| c.is_uppercase());
     match first {
-        'L' if capital => Some(format!("R{}", &name[1..])),
-        'R' if capital => Some(format!("L{}", &name[1..])),
+        'L' if capital => Some((Left, format!("R{}", &name[1..]))),
+        'R' if capital => Some((Right, format!("L{}", &name[1..]))),
         _ => None,
     }
 }

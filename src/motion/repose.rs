@@ -32,6 +32,14 @@ pub fn heading(positions: &[DVec3], across: [JointId; 4]) -> f64 {
     forward.x.atan2(forward.z)
 }
 
+/// The body's horizontal right axis (unit) in world pose `w`, from the `across` joints (left
+/// hip, right hip, left shoulder, right shoulder); −X when they give none.
+pub fn body_right(w: &[crate::motion::fk::Transform], across: [JointId; 4]) -> DVec3 {
+    let [lh, rh, ls, rs] = across.map(|j| w[j.0].translation);
+    let right = ((rh - lh) + (rs - ls)) * DVec3::new(1.0, 0.0, 1.0);
+    right.try_normalize().unwrap_or(DVec3::NEG_X)
+}
+
 /// The skeleton whose rest pose is world rotations `rest` (one per joint) of `skeleton`.
 pub fn repose_skeleton(skeleton: &Skeleton, rest: &[DQuat]) -> Result<Skeleton> {
     let joints = skeleton

@@ -1,6 +1,7 @@
 //! Preview files: PNG (one picture), GIF (an animation, palette exact: previews draw with a
-//! small fixed set of colours) and MP4 (frames piped to `ffmpeg`, when it is on PATH). Every
-//! file is written whole to a temporary name beside the target and renamed into place.
+//! small fixed set of colours) and MP4 (frames piped to `ffmpeg`, when it is on PATH). PNG and
+//! GIF come back as bytes for `io::atomic::write_atomic`; the MP4 is written to a temporary
+//! name beside the target and renamed into place.
 
 use std::borrow::Cow;
 use std::io::Write;
@@ -8,7 +9,6 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use crate::error::{Error, Result};
-use crate::io::atomic::write_atomic;
 
 use super::canvas::Canvas;
 
@@ -166,11 +166,6 @@ pub fn mp4(frames: &[Canvas], fps: f64, path: &Path) -> Result<()> {
         path: path.to_path_buf(),
         source: e,
     })
-}
-
-/// Writes `bytes` to `path` atomically.
-pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    write_atomic(path, bytes)
 }
 
 #[cfg(test)]
