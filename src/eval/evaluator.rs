@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ce;
 use crate::error::{Error, Result};
-use crate::model::layers::{padding_bias, positions, Transformer};
+use crate::model::layers::{AttentionMask, Transformer};
 use crate::model::weights::{init_vars, set_weights, sorted_vars};
 use crate::rng::Rng;
 use crate::train::adam::{Adam, AdamConfig};
@@ -135,11 +135,8 @@ impl Evaluator {
         }
         let x = Tensor::from_vec(x, (b, t, DIM), &dev)?;
         let mask = Tensor::from_vec(mask, (b, t), &dev)?;
-        let h = self
-            .input
-            .forward(&x)?
-            .broadcast_add(&positions(t, self.cfg.width, &dev)?)?;
-        let h = self.tf.forward(&h, Some(&padding_bias(&mask)?))?;
+        let h = self.input.forward(&x)?;
+        let h = self.tf.forward(&h, &AttentionMask::padding(&mask))?;
         let m = mask.unsqueeze(2)?;
         let pooled = h
             .broadcast_mul(&m)?

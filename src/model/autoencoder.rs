@@ -7,10 +7,11 @@
 //! Decoder: repeat each latent frame 4×, zero-fill non-primal slots, add `c` of the skeleton to
 //! decode on, temporal then joint transformers, a linear head back to 6 numbers per slot.
 
-use candle_core::{DType, Module, Result, Tensor};
-use candle_nn::{linear, Linear, VarBuilder};
+use candle_core::{DType, Result, Tensor};
+use candle_nn::VarBuilder;
 
-use super::layers::{padding_bias, positions, Transformer};
+use super::layers::{linear, AttentionMask, Linear, Transformer};
+use super::profile::{scope, Block};
 use super::ModelConfig;
 use crate::motion::skeleton::PRIMAL_SLOTS;
 
@@ -36,7 +37,10 @@ pub struct MotionAutoencoder {
     dec_joint_tf: Transformer,
     head: Linear,
     primal: Tensor,
-    unpool: Tensor,
+    /// Each slot itself: the encoder's input layer on `[x | c]`.
+    slots_map: Vec<Option<usize>>,
+    /// The primal index of each slot (none for the others): the decoder's unpooling.
+    unpool: Vec<Option<usize>>,
 }
 
 impl MotionAutoencoder {
@@ -50,9 +54,9 @@ impl MotionAutoencoder {
         let slots = joints + 1;
         let (fj, dt, fz) = (cfg.joint_dim, cfg.temporal_dim, cfg.latent_dim);
         let dev = vb.device().clone();
-        let mut unpool = vec![7u32; slots];
+        let mut unpool = vec![None; slots];
         for (k, &j) in primal.iter().enumerate() {
-            unpool[j] = k as u32;
+            unpool[j] = Some(k);
         }
         let tf = |dim, heads, name: &str| Transformer::new(dim, heads, cfg.layers, vb.pp(name));
         Ok(MotionAutoencoder {
@@ -73,7 +77,8 @@ impl MotionAutoencoder {
             dec_joint_tf: tf(fj, cfg.joint_heads, "dec_joint_tf")?,
             head: linear(fj, 6, vb.pp("head"))?,
             primal: Tensor::from_vec(primal.map(|p| p as u32).to_vec(), PRIMAL_SLOTS, &dev)?,
-            unpool: Tensor::from_vec(unpool, slots, &dev)?,
+            slots_map: (0..slots).map(Some).collect(),
+            unpool,
         })
     }
 
@@ -84,21 +89,16 @@ impl MotionAutoencoder {
 
     /// Offset features: `offsets` `(batch, J+1, 3)` (the root slot zero) → `(batch, J+1, f_j)`.
     pub fn encode_offsets(&self, offsets: &Tensor) -> Result<Tensor> {
-        let dev = offsets.device();
-        let pe = positions(self.slots, self.cfg.joint_dim, dev)?;
-        let x = self
-            .offset_in
-            .forward(&offsets.contiguous()?)?
-            .broadcast_add(&pe)?;
-        self.offset_tf.forward(&x, None)
+        let _block = scope(Block::JointEncoder);
+        let x = self.offset_in.forward(&offsets.contiguous()?)?;
+        self.offset_tf.forward(&x, &AttentionMask::ALL)
     }
 
     /// Per-frame joint transformer with offset features: `(b, t, J+1, f)` → `(b, t, J+1, f_j)`.
     fn joints(&self, tokens: &Tensor, tf: &Transformer) -> Result<Tensor> {
         let (b, t, s, f) = tokens.dims4()?;
-        let pe = positions(s, f, tokens.device())?;
-        let x = tokens.reshape((b * t, s, f))?.broadcast_add(&pe)?;
-        tf.forward(&x, None)?.reshape((b, t, s, f))
+        let x = tokens.reshape((b * t, s, f))?;
+        tf.forward(&x, &AttentionMask::ALL)?.reshape((b, t, s, f))
     }
 
     /// Temporal transformer over flattened slots, with key padding: `(b, t, J+1, f_j)` → same.
@@ -111,11 +111,8 @@ impl MotionAutoencoder {
         out: &Linear,
     ) -> Result<Tensor> {
         let (b, t, s, f) = x.dims4()?;
-        let pe = positions(t, self.cfg.temporal_dim, x.device())?;
-        let h = inp
-            .forward(&x.contiguous()?.reshape((b, t, s * f))?)?
-            .broadcast_add(&pe)?;
-        let h = tf.forward(&h, Some(&padding_bias(mask)?))?;
+        let h = inp.forward(&x.contiguous()?.reshape((b, t, s * f))?)?;
+        let h = tf.forward(&h, &AttentionMask::padding(mask))?;
         out.forward(&h)?.reshape((b, t, s, f))
     }
 
@@ -125,12 +122,14 @@ impl MotionAutoencoder {
     pub fn encode(&self, x: &Tensor, c: &Tensor, mask: &Tensor) -> Result<(Tensor, Tensor)> {
         let (b, t, s, _) = x.dims4()?;
         let fj = self.cfg.joint_dim;
-        let c4 = c.unsqueeze(1)?.broadcast_as((b, t, s, fj))?;
-        let tokens = self
-            .joint_in
-            .forward(&Tensor::cat(&[x, &c4], 3)?.contiguous()?)?;
+        let block = scope(Block::JointEncoder);
+        let tokens = self.joint_in.forward_spread(x, c, &self.slots_map, 1)?;
         let h = self.joints(&tokens, &self.joint_tf)?;
+        drop(block);
+        let block = scope(Block::TemporalEncoder);
         let h = self.temporal(&h, mask, &self.temp_in, &self.temp_tf, &self.temp_out)?;
+        drop(block);
+        let _block = scope(Block::Pooling);
         // Masked average over groups of POOL frames.
         let l = t / POOL;
         let m = mask.to_dtype(DType::F32)?;
@@ -148,20 +147,8 @@ impl MotionAutoencoder {
     /// Decodes latent `z` `(batch, L, 7, f_z)` on offset features `c` into motion
     /// `(batch, 4L, J+1, 6)`; `mask` `(batch, 4L)` marks the valid frames.
     pub fn decode(&self, z: &Tensor, c: &Tensor, mask: &Tensor) -> Result<Tensor> {
-        let (b, l, k, fz) = z.dims4()?;
-        let t = l * POOL;
-        let s = self.slots;
-        let fj = self.cfg.joint_dim;
-        let up = z
-            .unsqueeze(2)?
-            .broadcast_as((b, l, POOL, k, fz))?
-            .reshape((b, t, k, fz))?;
-        let zero = Tensor::zeros((b, t, 1, fz), DType::F32, z.device())?;
-        let filled = Tensor::cat(&[&up, &zero], 2)?.index_select(&self.unpool, 2)?;
-        let c4 = c.unsqueeze(1)?.broadcast_as((b, t, s, fj))?;
-        let h = self
-            .dec_in
-            .forward(&Tensor::cat(&[&filled, &c4], 3)?.contiguous()?)?;
+        let _block = scope(Block::Decoder);
+        let h = self.dec_in.forward_spread(z, c, &self.unpool, POOL)?;
         let h = self.temporal(
             &h,
             mask,

@@ -2,8 +2,12 @@
 //!
 //! Motion features are `(n, J+1, 6)` (denormalised: 6D local rotations, then the root slot
 //! `(vx, y, vz)`, see [`crate::data::features`]); offsets `(J, 3)` metres. 6D → matrix by Gram–Schmidt on the two columns.
+//! One fused op ([`super::fused::forward_kinematics`]) unless [`super::layers::composed`] asks
+//! for this module's reference built from candle ops.
 
 use candle_core::{Result, Tensor, D};
+
+use super::kernels::kinematics::Chain;
 
 /// Unit vectors along the last dimension.
 fn normalise(v: &Tensor) -> Result<Tensor> {
@@ -36,6 +40,13 @@ pub fn sixd_to_matrix(v: &Tensor) -> Result<Tensor> {
 /// Joint positions `(n, J, 3)` of features `(n, J+1, 6)` on a skeleton with `parents` (parents
 /// first) and `offsets` `(J, 3)`, each frame's root at `(0, y, 0)`.
 pub fn positions(features: &Tensor, parents: &[Option<usize>], offsets: &Tensor) -> Result<Tensor> {
+    if !super::layers::is_composed() {
+        let chain = Chain {
+            parents: parents.to_vec(),
+            offsets: offsets.flatten_all()?.to_vec1()?,
+        };
+        return super::fused::forward_kinematics(features, chain);
+    }
     let (n, slots, _) = features.dims3()?;
     let j = slots - 1;
     let rot = sixd_to_matrix(&features.narrow(1, 0, j)?)?; // (n, J, 3, 3)

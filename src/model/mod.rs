@@ -1,22 +1,28 @@
 //! The OmniMotionGPT network in candle (paper §3.1–3.2): two joint-aware motion autoencoders
 //! (human, animal), latent heads E_t into the text space, text decoders D_t, and the losses.
 //!
-//! - [`layers`]: layer norm, attention and transformer blocks from ops that backpropagate.
+//! - [`layers`]: dense layers, layer norm, attention and transformer blocks.
+//! - [`fused`]: a transformer stack and a dense layer as single candle ops with hand-written
+//!   backward passes, over the slice [`kernels`].
 //! - [`autoencoder`]: the motion autoencoder with primal-joint pooling.
 //! - [`text_decoder`]: D_t, teacher-forced and autoregressive.
 //! - [`kinematics`]: differentiable FK for the end-effector loss.
 //! - [`network`]: the whole model and its training losses (Eq. 1–6).
 //! - [`features`]: clips to normalised network features and back.
 //! - [`weights`]: building the network, seeded initialisation, loading a checkpoint's weights.
+//! - [`profile`]: time per block of a training step, for the bench.
 //! - [`library`]: the motion libraries a checkpoint ships (E_h / E_a latents with captions).
 //! - [`synthetic`]: seeded random inputs for tests and benchmarks.
 
 pub mod autoencoder;
 pub mod features;
+pub mod fused;
+pub mod kernels;
 pub mod kinematics;
 pub mod layers;
 pub mod library;
 pub mod network;
+pub mod profile;
 pub mod synthetic;
 pub mod text_decoder;
 pub mod weights;

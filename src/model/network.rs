@@ -5,11 +5,13 @@
 //! reconstruction and velocity term is masked, end-effector velocities are divided by body height,
 //! and the weights multiply their terms.
 
-use candle_core::{Module, Result, Tensor, D};
-use candle_nn::{linear, Linear, VarBuilder};
+use candle_core::{Result, Tensor, D};
+use candle_nn::VarBuilder;
 
 use super::autoencoder::{MotionAutoencoder, POOL};
 use super::kinematics;
+use super::layers::{linear, Linear};
+use super::profile::{scope, Block};
 use super::text_decoder::TextDecoder;
 use super::{HeadKind, ModelConfig};
 use crate::motion::skeleton::PRIMAL_SLOTS;
@@ -41,6 +43,7 @@ impl LatentHead {
 
     /// Text-space vector of latent `z` with latent mask `mask` `(batch, L)`.
     pub fn forward(&self, z: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let _block = scope(Block::LatentHead);
         let (b, l, k, f) = z.dims4()?;
         let summed = z.broadcast_mul(&mask.reshape((b, l, 1, 1))?)?.sum(1)?;
         let count = mask
@@ -187,6 +190,7 @@ pub struct Terms {
 
 /// Mean squared error over valid frames: `a`, `b` `(batch, frames, …)`, `mask` `(batch, frames)`.
 pub fn masked_mse(a: &Tensor, b: &Tensor, mask: &Tensor) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
     let dims = a.dims();
     let per_frame: usize = dims[2..].iter().product();
     let sq = (a - b)?
@@ -200,6 +204,7 @@ pub fn masked_mse(a: &Tensor, b: &Tensor, mask: &Tensor) -> Result<Tensor> {
 
 /// `1 − cos` averaged over the batch: `(batch, 384)` each.
 pub fn cosine_loss(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
     let dot = (a * b)?.sum(D::Minus1)?;
     let na = (a.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
     let nb = (b.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
@@ -209,6 +214,7 @@ pub fn cosine_loss(a: &Tensor, b: &Tensor) -> Result<Tensor> {
 /// End-effector positions `(batch, frames, E, 3)` of normalised features `x` (heights real, the
 /// root horizontally at the origin), and the root's horizontal steps `(batch, frames − 1, 1, 3)`.
 fn ee_positions(x: &Tensor, k: &Kinematic) -> Result<(Tensor, Tensor)> {
+    let _block = scope(Block::Kinematics);
     let (b, t, s, f) = x.dims4()?;
     let denorm = x.broadcast_mul(&k.std)?.broadcast_add(&k.mean)?;
     let pos = kinematics::positions(&denorm.reshape((b * t, s, f))?, &k.parents, &k.offsets)?;
@@ -228,6 +234,7 @@ fn ee_positions(x: &Tensor, k: &Kinematic) -> Result<(Tensor, Tensor)> {
 
 /// End-effector velocities per frame, divided by body height: `(batch, frames − 1, E, 3)`.
 fn ee_velocity(ee: &Tensor, step: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
     let t = ee.dim(1)?;
     let local = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
     local.broadcast_add(step)? / k.height
@@ -237,6 +244,7 @@ fn ee_velocity(ee: &Tensor, step: &Tensor, k: &Kinematic) -> Result<Tensor> {
 /// `mask` `(batch, frames)`, divided by body height: `(batch, frames, E, 3)`. A raised paw or a
 /// lowered head shows here even when it holds still (its velocity is zero).
 fn ee_displacement(ee: &Tensor, mask: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
     let m = mask.unsqueeze(2)?.unsqueeze(3)?;
     let count = m.sum_keepdim(1)?.clamp(1.0, f64::MAX)?;
     let mean = ee

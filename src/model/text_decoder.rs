@@ -3,10 +3,11 @@
 //! text and frames `0..k` of the input latent. Trained with teacher forcing; at inference it maps a
 //! human latent to an animal latent in one pass, or rolls out autoregressively from text alone.
 
-use candle_core::{Module, Result, Tensor};
-use candle_nn::{linear, Linear, VarBuilder};
+use candle_core::{Result, Tensor};
+use candle_nn::VarBuilder;
 
-use super::layers::{causal_bias, padding_bias, positions, Transformer};
+use super::layers::{linear, positions, AttentionMask, Linear, Transformer};
+use super::profile::{scope, Block};
 use super::ModelConfig;
 use crate::motion::skeleton::PRIMAL_SLOTS;
 
@@ -38,6 +39,7 @@ impl TextDecoder {
     /// Teacher-forced pass: `text` `(batch, text_dim)`, `z` `(batch, L, 7, f_z)`, `mask`
     /// `(batch, L)` → predicted latent `(batch, L, 7, f_z)`.
     pub fn forward(&self, text: &Tensor, z: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let _block = scope(Block::TextDecoder);
         let (b, l, k, f) = z.dims4()?;
         let t = self.text_in.forward(text)?.unsqueeze(1)?;
         let prev = z
@@ -49,15 +51,9 @@ impl TextDecoder {
         out.reshape((b, l, k, f))
     }
 
-    fn run(&self, tokens: &Tensor, mask: Option<&Tensor>) -> Result<Tensor> {
-        let (_, n, _) = tokens.dims3()?;
-        let dev = tokens.device();
-        let x = tokens.broadcast_add(&positions(n, self.dim, dev)?)?;
-        let mut bias = causal_bias(n, dev)?.unsqueeze(0)?.unsqueeze(0)?;
-        if let Some(m) = mask {
-            bias = bias.broadcast_add(&padding_bias(m)?)?;
-        }
-        self.out.forward(&self.tf.forward(&x, Some(&bias))?)
+    fn run(&self, tokens: &Tensor, keys: Option<&Tensor>) -> Result<Tensor> {
+        let mask = AttentionMask { keys, causal: true };
+        self.out.forward(&self.tf.forward(tokens, &mask)?)
     }
 
     /// Autoregressive rollout of `frames` latent frames from `text` `(batch, text_dim)` alone:

@@ -85,6 +85,71 @@ fn every_parameter_receives_a_gradient() {
     assert!(missing.is_empty(), "no gradient for {missing:?}");
 }
 
+/// Losses and every parameter's gradient of `net` on `batch`, by variable name.
+fn losses_and_gradients(
+    varmap: &VarMap,
+    net: &Network,
+    batch: &Batch,
+) -> (omg::model::network::Terms, Vec<(String, Vec<f32>)>) {
+    let (total, terms) = net.losses(batch).unwrap();
+    let grads = total.backward().unwrap();
+    let g = omg::model::weights::sorted_vars(varmap)
+        .into_iter()
+        .map(|(name, var)| {
+            let g = grads.get(&var).expect("gradient");
+            (name, g.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+        })
+        .collect();
+    (terms, g)
+}
+
+#[test]
+fn fused_layers_give_the_losses_and_gradients_of_the_composed_ones() {
+    for cfg in [ModelConfig::smoke(), ModelConfig::default_cpu()] {
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let (hk, hj, hp) = kinematic("human-bandai");
+        let (ak, aj, ap) = kinematic("dog-mann");
+        let net = Network::new(&cfg, (hj, hp), (aj, ap), vb).unwrap();
+        omg::model::weights::init_vars(&varmap, 17).unwrap();
+        let batch = Batch {
+            human: domain(hj, 2, 16, 1),
+            animal: domain(aj, 2, 12, 5),
+            swapped_text: randn(&[2, 384], 9),
+            species_offsets: randn(&[2, aj + 1, 3], 11),
+            human_fk: hk,
+            species_fk: ak,
+        };
+        let (fast, gf) = losses_and_gradients(&varmap, &net, &batch);
+        let (slow, gs) =
+            omg::model::layers::composed(|| losses_and_gradients(&varmap, &net, &batch));
+        let (a, b) = (
+            serde_json::to_value(&fast).unwrap(),
+            serde_json::to_value(&slow).unwrap(),
+        );
+        for (k, v) in a.as_object().unwrap() {
+            let (x, y) = (v.as_f64().unwrap(), b[k].as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-4 * y.abs().max(1e-6),
+                "{k}: fused {x}, composed {y}"
+            );
+        }
+        for ((name, f), (_, s)) in gf.iter().zip(&gs) {
+            let norm = s.iter().map(|v| v * v).sum::<f32>().sqrt();
+            let diff = f
+                .iter()
+                .zip(s)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f32>()
+                .sqrt();
+            assert!(
+                diff <= 1e-3 * norm + 1e-9,
+                "{name}: gradient differs by {diff} (norm {norm})"
+            );
+        }
+    }
+}
+
 #[test]
 fn the_loss_falls_when_one_batch_is_fitted_again_and_again() {
     let (varmap, net, batch) = smoke_network();
