@@ -4,7 +4,13 @@ use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2};
 use rayon::prelude::*;
 
-use super::{add_into, reduce_chunk, row_chunk};
+use super::{add_into, reduce_chunk};
+
+/// Rows per parallel work item of a product with the weights: every item packs the whole weight
+/// matrix again (`matrixmultiply`), so items are larger than for row-wise kernels.
+fn gemm_chunk(rows: usize) -> usize {
+    rows.div_ceil(8).clamp(128, 1024)
+}
 
 fn view(d: &[f32], rows: usize, cols: usize) -> ArrayView2<'_, f32> {
     ArrayView2::from_shape((rows, cols), d).expect("slice length is rows × cols")
@@ -19,7 +25,7 @@ pub fn forward(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     let o = b.len();
     let i = w.len() / o;
     let wt = view(w, o, i).reversed_axes();
-    let rows = row_chunk(x.len() / i);
+    let rows = gemm_chunk(x.len() / i);
     y.par_chunks_mut(rows * o)
         .zip(x.par_chunks(rows * i))
         .for_each(|(yc, xc)| {
@@ -35,7 +41,7 @@ pub fn forward(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
 pub fn backward_input(g: &[f32], w: &[f32], o: usize, dx: &mut [f32]) {
     let i = w.len() / o;
     let wv = view(w, o, i);
-    let rows = row_chunk(g.len() / o);
+    let rows = gemm_chunk(g.len() / o);
     dx.par_chunks_mut(rows * i)
         .zip(g.par_chunks(rows * o))
         .for_each(|(dxc, gc)| {
