@@ -98,25 +98,30 @@ fn main() {
             let [f, bw, a] = steps(&net, &batch, &mut adam, n);
             profile::enable(false);
             let blocks = profile::take();
-            let [cf, cb, ca] = match reference {
-                true => composed(|| steps(&net, &batch, &mut adam, n.div_ceil(2))),
-                false => [f64::NAN; 3],
+            let fast = f + bw + a;
+            let versus = match reference {
+                true => {
+                    let [cf, cb, ca] = composed(|| steps(&net, &batch, &mut adam, n.div_ceil(2)));
+                    let slow = cf + cb + ca;
+                    format!(
+                        "composed reference {:.0} ms/step (forward {:.0}, backward {:.0}): {:.2}× faster",
+                        slow * 1e3,
+                        cf * 1e3,
+                        cb * 1e3,
+                        slow / fast
+                    )
+                }
+                false => "composed reference not run".into(),
             };
-            let (fast, slow) = (f + bw + a, cf + cb + ca);
             println!(
                 "{preset} ({params} params), batch {b} × {t} frames: {:.2} steps/s, {:.1} windows/s; \
-                 {:.0} ms/step = forward {:.0} + backward {:.0} + Adam {:.0}; composed reference \
-                 {:.0} ms/step (forward {:.0}, backward {:.0}): {:.2}× faster",
+                 {:.0} ms/step = forward {:.0} + backward {:.0} + Adam {:.0}; {versus}",
                 1.0 / fast,
                 2.0 * b as f64 / fast,
                 fast * 1e3,
                 f * 1e3,
                 bw * 1e3,
                 a * 1e3,
-                slow * 1e3,
-                cf * 1e3,
-                cb * 1e3,
-                slow / fast
             );
             // Per step: the profile summed n steps.
             let per = |s: f64| s / n as f64 * 1e3;
@@ -179,15 +184,20 @@ fn main() {
             )
         };
         let fast = time(&infer);
-        let slow = match reference {
-            true => composed(|| time(&infer)),
-            false => f64::NAN,
+        let versus = match reference {
+            true => {
+                let slow = composed(|| time(&infer));
+                format!(
+                    "composed reference {:.1} ms: {:.2}× faster",
+                    slow * 1e3,
+                    slow / fast
+                )
+            }
+            false => "composed reference not run".into(),
         };
         println!(
-            "{preset} inference, one 196-frame clip: {:.1} ms; composed reference {:.1} ms: {:.2}× faster",
-            fast * 1e3,
-            slow * 1e3,
-            slow / fast
+            "{preset} inference, one 196-frame clip: {:.1} ms; {versus}",
+            fast * 1e3
         );
     }
 }
