@@ -29,12 +29,17 @@ fn domain(j: usize, b: usize, t: usize, seed: u64) -> DomainBatch {
 /// The smoke-sized network (human-bandai and dog-mann) with its variables, and a random batch of
 /// two windows a domain.
 fn smoke_network() -> (VarMap, Network, Batch) {
-    let cfg = ModelConfig::smoke();
+    network(&ModelConfig::smoke())
+}
+
+/// The network of `cfg` (human-bandai and dog-mann) with its variables, and a random batch of
+/// two windows a domain.
+fn network(cfg: &ModelConfig) -> (VarMap, Network, Batch) {
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
     let (hk, hj, hp) = kinematic("human-bandai");
     let (ak, aj, ap) = kinematic("dog-mann");
-    let net = Network::new(&cfg, (hj, hp), (aj, ap), vb).unwrap();
+    let net = Network::new(cfg, (hj, hp), (aj, ap), vb).unwrap();
     let batch = Batch {
         human: domain(hj, 2, 16, 1),
         animal: domain(aj, 2, 12, 5),
@@ -106,20 +111,8 @@ fn losses_and_gradients(
 #[test]
 fn fused_layers_give_the_losses_and_gradients_of_the_composed_ones() {
     for cfg in [ModelConfig::smoke(), ModelConfig::default_cpu()] {
-        let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-        let (hk, hj, hp) = kinematic("human-bandai");
-        let (ak, aj, ap) = kinematic("dog-mann");
-        let net = Network::new(&cfg, (hj, hp), (aj, ap), vb).unwrap();
+        let (varmap, net, batch) = network(&cfg);
         omg::model::weights::init_vars(&varmap, 17).unwrap();
-        let batch = Batch {
-            human: domain(hj, 2, 16, 1),
-            animal: domain(aj, 2, 12, 5),
-            swapped_text: randn(&[2, 384], 9),
-            species_offsets: randn(&[2, aj + 1, 3], 11),
-            human_fk: hk,
-            species_fk: ak,
-        };
         let (fast, gf) = losses_and_gradients(&varmap, &net, &batch);
         let (slow, gs) =
             omg::model::layers::composed(|| losses_and_gradients(&varmap, &net, &batch));
