@@ -11,7 +11,9 @@
 //!   statistics, the per-frame tracks a library stores.
 //! - [`species`]: the species registry (`species/*.toml`): proportions and prompt nouns.
 //! - [`text`]: the sentence encoder (all-MiniLM-L6-v2 in candle), its cache, prompt rewriting.
-//! - [`model`]: the OmniMotionGPT network, its features, weights and motion libraries.
+//! - [`model`]: the OmniMotionGPT network, its features, weights and motion libraries; the
+//!   training step's hot path as fused candle ops over hand-written kernels, with the composed
+//!   reference beside them.
 //! - [`train`]: the training loop, batches, Adam, checkpoints (`omg train`).
 //! - [`generate`]: text → animal motion with a checkpoint, and the post-processing.
 //! - [`batch`]: job files, manifests, resume, shards (`omg batch`).
