@@ -11,7 +11,7 @@ use crate::model::kernels::norm::{self, NormSaved};
 use crate::model::kernels::{add_into, dense};
 use crate::model::profile::{self, Block};
 
-/// Sizes of a transformer stack (see [`super::layers::Transformer`]).
+/// Sizes of a transformer stack (see [`crate::model::layers::Transformer`]).
 #[derive(Clone, Copy, Debug)]
 pub struct StackShape {
     /// Token width.
@@ -23,7 +23,7 @@ pub struct StackShape {
 }
 
 impl StackShape {
-    /// Lengths of the parameters in the flat order of [`super::layers::Transformer`]: per block
+    /// Lengths of the parameters in the flat order of [`crate::model::layers::Transformer`]: per block
     /// norm1 w, b; qkv w, b; out w, b; norm2 w, b; ff1 w, b; ff2 w, b; then the final norm w, b.
     pub fn param_lengths(&self) -> Vec<usize> {
         let d = self.dim;
