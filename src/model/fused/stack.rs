@@ -70,6 +70,14 @@ fn split_mut<'a>(mut flat: &'a mut [f32], lengths: &[usize]) -> Vec<&'a mut [f32
         .collect()
 }
 
+/// The weight and bias gradients at the front of `d` (a weight's and its bias's slices).
+fn pair<'a>(d: &'a mut [&mut [f32]]) -> (&'a mut [f32], &'a mut [f32]) {
+    match d {
+        [w, b, ..] => (w, b),
+        _ => unreachable!("parameters come in weight, bias pairs"),
+    }
+}
+
 /// Activations of one block kept for the backward pass.
 struct BlockSaved {
     ln1: NormSaved,
@@ -185,10 +193,8 @@ impl StackOp {
         let sh = self.attention_shape(rows);
         let n = p.len();
         let mut dh = vec![0f32; rows * d];
-        {
-            let (dw, db) = dp[n - 2..].split_at_mut(1);
-            norm::layer_norm_backward(g, &saved.last, p[n - 2], &mut dh, dw[0], db[0]);
-        }
+        let (dw, db) = pair(&mut dp[n - 2..]);
+        norm::layer_norm_backward(g, &saved.last, p[n - 2], &mut dh, dw, db);
         let mut tmp = vec![0f32; rows * d];
         for l in (0..self.shape.layers).rev() {
             let s = &saved.blocks[l];
@@ -197,32 +203,31 @@ impl StackOp {
             // h = h_mid + ff2(gelu(ff1(ln2(h_mid))))
             let mut da1 = vec![0f32; rows * 4 * d];
             dense::backward_input(&dh, q[10], d, &mut da1);
-            let (a, b) = dq[10..12].split_at_mut(1);
-            dense::backward_params(&s.a1, &dh, a[0], b[0]);
+            let (a, b) = pair(&mut dq[10..12]);
+            dense::backward_params(&s.a1, &dh, a, b);
             let mut df1 = vec![0f32; rows * 4 * d];
             norm::gelu_backward(&s.f1, &da1, &mut df1);
             let mut dy = vec![0f32; rows * d];
             dense::backward_input(&df1, q[8], 4 * d, &mut dy);
-            let (a, b) = dq[8..10].split_at_mut(1);
-            dense::backward_params(&s.y2, &df1, a[0], b[0]);
-            let (a, b) = dq[6..8].split_at_mut(1);
-            norm::layer_norm_backward(&dy, &s.ln2, q[6], &mut tmp, a[0], b[0]);
+            let (a, b) = pair(&mut dq[8..10]);
+            dense::backward_params(&s.y2, &df1, a, b);
+            let (a, b) = pair(&mut dq[6..8]);
+            norm::layer_norm_backward(&dy, &s.ln2, q[6], &mut tmp, a, b);
             add_into(&mut dh, &tmp);
             // h_mid = h_in + out(attention(qkv(ln1(h_in))))
             let mut dmixed = vec![0f32; rows * d];
             dense::backward_input(&dh, q[4], d, &mut dmixed);
-            let (a, b) = dq[4..6].split_at_mut(1);
-            dense::backward_params(&s.mixed, &dh, a[0], b[0]);
+            let (a, b) = pair(&mut dq[4..6]);
+            dense::backward_params(&s.mixed, &dh, a, b);
             let mut dqkv = vec![0f32; rows * 3 * d];
             attention::backward(&dmixed, &s.qkv, &s.probs, sh, &mut dqkv);
             dense::backward_input(&dqkv, q[2], 3 * d, &mut dy);
-            let (a, b) = dq[2..4].split_at_mut(1);
-            dense::backward_params(&s.y1, &dqkv, a[0], b[0]);
-            let (a, b) = dq[0..2].split_at_mut(1);
-            norm::layer_norm_backward(&dy, &s.ln1, q[0], &mut tmp, a[0], b[0]);
+            let (a, b) = pair(&mut dq[2..4]);
+            dense::backward_params(&s.y1, &dqkv, a, b);
+            let (a, b) = pair(&mut dq[0..2]);
+            norm::layer_norm_backward(&dy, &s.ln1, q[0], &mut tmp, a, b);
             add_into(&mut dh, &tmp);
         }
-        drop(dp);
         (dh, dflat)
     }
 }

@@ -101,30 +101,34 @@ impl Chain {
         self.parents.len()
     }
 
-    /// World rotations and positions of one frame's features `(J+1 × 6)`.
-    fn frame(&self, f: &[f32]) -> (Vec<M3>, Vec<V3>) {
+    /// Joint `i`'s offset from its parent.
+    fn offset(&self, i: usize) -> V3 {
+        [
+            self.offsets[i * 3],
+            self.offsets[i * 3 + 1],
+            self.offsets[i * 3 + 2],
+        ]
+    }
+
+    /// Local rotations, world rotations and positions of one frame's features `(J+1 × 6)`.
+    fn frame(&self, f: &[f32]) -> (Vec<M3>, Vec<M3>, Vec<V3>) {
         let j = self.joints();
+        let local: Vec<M3> = (0..j).map(|i| matrix(&f[i * 6..][..6])).collect();
         let mut world: Vec<M3> = Vec::with_capacity(j);
         let mut pos: Vec<V3> = Vec::with_capacity(j);
         for (i, parent) in self.parents.iter().enumerate() {
-            let local = matrix(&f[i * 6..][..6]);
             match *parent {
                 None => {
-                    world.push(local);
+                    world.push(local[i]);
                     pos.push([0.0, f[j * 6 + 1], 0.0]);
                 }
                 Some(p) => {
-                    let off = [
-                        self.offsets[i * 3],
-                        self.offsets[i * 3 + 1],
-                        self.offsets[i * 3 + 2],
-                    ];
-                    pos.push(add(pos[p], apply(&world[p], off)));
-                    world.push(matmul(&world[p], &local));
+                    pos.push(add(pos[p], apply(&world[p], self.offset(i))));
+                    world.push(matmul(&world[p], &local[i]));
                 }
             }
         }
-        (world, pos)
+        (local, world, pos)
     }
 }
 
@@ -135,7 +139,7 @@ pub fn positions(features: &[f32], chain: &Chain, out: &mut [f32]) {
     out.par_chunks_mut(j * 3)
         .zip(features.par_chunks((j + 1) * 6))
         .for_each(|(o, f)| {
-            let (_, pos) = chain.frame(f);
+            let (_, _, pos) = chain.frame(f);
             for (dst, p) in o.chunks_mut(3).zip(pos) {
                 dst.copy_from_slice(&p);
             }
@@ -152,22 +156,18 @@ pub fn positions_backward(features: &[f32], chain: &Chain, g: &[f32], dfeatures:
         .zip(g.par_chunks(j * 3))
         .for_each(|((df, f), g)| {
             df.fill(0.0);
-            let (world, _) = chain.frame(f);
+            let (locals, world, _) = chain.frame(f);
             let mut dpos: Vec<V3> = g.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
             let mut dworld = vec![[[0f32; 3]; 3]; j];
             for i in (0..j).rev() {
-                let local = matrix(&f[i * 6..][..6]);
+                let local = locals[i];
                 let dlocal = match chain.parents[i] {
                     None => {
                         df[j * 6 + 1] += dpos[i][1];
                         dworld[i]
                     }
                     Some(p) => {
-                        let off = [
-                            chain.offsets[i * 3],
-                            chain.offsets[i * 3 + 1],
-                            chain.offsets[i * 3 + 2],
-                        ];
+                        let off = chain.offset(i);
                         dpos[p] = add(dpos[p], dpos[i]);
                         let (dw, wp) = (dworld[i], world[p]);
                         let mut dl = [[0f32; 3]; 3];

@@ -4,7 +4,8 @@
 //! candle builds layer norm, softmax and GELU from primitive ops and accumulates every gradient
 //! out of place; on this network that made a training step 5× slower than PyTorch's (issue 15).
 //! These kernels do each layer in one pass per direction, write into buffers the caller owns, and
-//! split rows over rayon in fixed-size chunks, so results do not depend on the thread count.
+//! split rows over rayon in chunks sized by the row count alone, so results do not depend on the
+//! thread count.
 //!
 //! - [`dense`]: `y = x·wᵀ + b` and its gradients (matrix products by `matrixmultiply`).
 //! - [`norm`]: layer norm and GELU.
