@@ -122,7 +122,13 @@ fn main() {
          \"lion\", \"tiger\", \"bear\", \"sheep\"]\n",
         prompts.join(", ")
     );
-    let job = jobs::parse(&file, &PathBuf::from("bench.toml"), &registry).expect("job file");
+    let job = jobs::parse(
+        &file,
+        &PathBuf::from("bench.toml"),
+        &registry,
+        &Default::default(),
+    )
+    .expect("job file");
     assert_eq!(job.tasks.len(), 200);
     println!("batch of 200 six-second tasks, bvh + glb + usda, median of 3:");
     for jobs_n in [1, 2] {

@@ -14,6 +14,16 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
+
+# omg's task defaults and limits, as `omg settings --json` prints them (a test keeps the two
+# equal). Blender property defaults are fixed when the add-on registers, so they are held here
+# rather than asked of omg at run time.
+DEFAULT_SECONDS = 6.0
+MIN_SECONDS = 0.1
+MAX_SECONDS = 600.0
+DEFAULT_FPS = 30.0
+MIN_FPS = 1.0
+MAX_FPS = 240.0
 from pathlib import Path
 
 #: Formats `omg generate` writes, as named in manifest.json and by `--formats`.
@@ -122,8 +132,8 @@ def model_args(checkpoint: str = "", text_model: str = "") -> list[str]:
     return args
 
 
-def generate_args(prompt: str, species_name: str, out_dir: str, *, seed: int = 0, seconds: float = 6.0,
-                  fps: float = 30.0, in_place: bool = False, formats: tuple[str, ...] = (),
+def generate_args(prompt: str, species_name: str, out_dir: str, *, seed: int = 0,
+                  seconds: float = DEFAULT_SECONDS, fps: float = DEFAULT_FPS, in_place: bool = False, formats: tuple[str, ...] = (),
                   checkpoint: str = "", text_model: str = "") -> list[str]:
     """Arguments of `omg generate` (without the executable). The prompt comes last, after `--`,
     so a prompt starting with '-' is not read as an option."""

@@ -59,9 +59,10 @@ class OMG_OT_generate(Operator):
     species: StringProperty(name="Species", description="A species name from `omg species`",
                             options={'SKIP_SAVE'})
     seed: IntProperty(name="Seed", min=0, options={'SKIP_SAVE'})
-    seconds: FloatProperty(name="Seconds", min=0.1, default=6.0, options={'SKIP_SAVE'})
+    seconds: FloatProperty(name="Seconds", min=cli.MIN_SECONDS, max=cli.MAX_SECONDS,
+                           default=cli.DEFAULT_SECONDS, options={'SKIP_SAVE'})
     fps: FloatProperty(name="FPS", description="Frame rate; 0 uses the panel's setting", min=0.0,
-                       options={'SKIP_SAVE'})
+                       max=cli.MAX_FPS, options={'SKIP_SAVE'})
     in_place: BoolProperty(name="In Place", options={'SKIP_SAVE'})
     output_dir: StringProperty(name="Output", description="Folder for omg's files", subtype='DIR_PATH',
                                options={'SKIP_SAVE'})

@@ -140,11 +140,12 @@ class OMG_PG_settings(PropertyGroup):
                           items=species_items)
     seed: IntProperty(name="Seed", description="Random seed: the same seed gives the same motion",
                       default=0, min=0)
-    seconds: FloatProperty(name="Seconds", description="Length of the clip", default=6.0, min=0.1,
-                           soft_max=60.0, precision=1)
+    seconds: FloatProperty(name="Seconds", description="Length of the clip", default=cli.DEFAULT_SECONDS,
+                           min=cli.MIN_SECONDS, max=cli.MAX_SECONDS, soft_max=60.0, precision=1)
     use_scene_fps: BoolProperty(name="Scene Frame Rate", description="Generate at the scene's frame rate",
                                 default=True)
-    fps: FloatProperty(name="FPS", description="Frame rate of the clip", default=30.0, min=1.0, max=240.0)
+    fps: FloatProperty(name="FPS", description="Frame rate of the clip", default=cli.DEFAULT_FPS,
+                       min=cli.MIN_FPS, max=cli.MAX_FPS)
     in_place: BoolProperty(name="In Place", description="Keep the root over the origin (no travel)",
                            default=False)
     output_dir: StringProperty(name="Output", description="Folder for omg's files; '//' is the .blend's folder "

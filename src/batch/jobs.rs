@@ -24,17 +24,20 @@
 //! A job may also set `human_motion = "capture.bvh"` (a human motion file driving every task of
 //! the job, relative to this file) or `text_only = true` (no human motion: the text-only rollout).
 
-use std::collections::{BTreeSet, HashSet};
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use serde::Deserialize;
 use toml::Spanned;
 
 use crate::error::{Error, Result};
-use crate::io::Format;
 use crate::species::{self, Species};
 
+use super::settings::{Given, Layer, Origin, TaskSettings};
 use super::slug;
+
+pub use super::settings::MotionSpec;
 
 /// Settings a job inherits from `[defaults]` and may override.
 #[derive(Clone, Debug, Default, Deserialize)]
@@ -80,17 +83,6 @@ struct FileToml {
     job: Option<Vec<Spanned<JobToml>>>,
 }
 
-/// Where a task's human motion comes from.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum MotionSpec {
-    /// The checkpoint's library.
-    Library,
-    /// The text-only rollout.
-    TextOnly,
-    /// A human motion file.
-    File(PathBuf),
-}
-
 /// One task: a prompt on a species with a seed.
 #[derive(Clone, Debug)]
 pub struct Task {
@@ -106,22 +98,8 @@ pub struct Task {
     pub species: Species,
     /// The seed.
     pub seed: u64,
-    /// Duration, seconds.
-    pub seconds: f64,
-    /// Frames per second.
-    pub fps: f64,
-    /// Output formats, in the order given.
-    pub formats: Vec<Format>,
-    /// Root motion removed.
-    pub in_place: bool,
-    /// Foot-skate cleanup.
-    pub clean_feet: bool,
-    /// Write a contact sheet and a moving thumbnail beside the task's files.
-    pub previews: bool,
-    /// `None` for the compiled-in checkpoint.
-    pub checkpoint: Option<PathBuf>,
-    /// The human motion source.
-    pub motion: MotionSpec,
+    /// The job's settings (shared by its tasks).
+    pub settings: Arc<TaskSettings>,
 }
 
 /// A checked job file.
@@ -135,14 +113,57 @@ pub struct JobFile {
     pub tasks: Vec<Task>,
 }
 
-/// Reads and checks a job file against the species `registry`.
-pub fn read(path: &Path, registry: &[Species]) -> Result<JobFile> {
+/// A spanned TOML value as a [`Given`] one.
+fn given<T: Clone>(v: &Option<Spanned<T>>) -> Option<Given<T>> {
+    v.as_ref()
+        .map(|v| Given::new(v.get_ref().clone(), Origin::Offset(v.span().start)))
+}
+
+/// A spanned list as a [`Given`] list of [`Given`] items.
+fn given_list<T: Clone>(v: &Option<Spanned<Vec<Spanned<T>>>>) -> Option<Given<Vec<Given<T>>>> {
+    let item = |x: &Spanned<T>| Given::new(x.get_ref().clone(), Origin::Offset(x.span().start));
+    v.as_ref().map(|list| {
+        Given::new(
+            list.get_ref().iter().map(item).collect(),
+            Origin::Offset(list.span().start),
+        )
+    })
+}
+
+/// The settings [`Layer`] of a `[defaults]` or `[[job]]` table (they share these field names);
+/// `$resolve` anchors paths at the job file's folder.
+macro_rules! layer_of {
+    ($t:expr, $resolve:expr) => {
+        Layer {
+            seconds: given(&$t.seconds),
+            fps: given(&$t.fps),
+            formats: given_list(&$t.formats),
+            seeds: given_list(&$t.seeds),
+            in_place: given(&$t.in_place),
+            clean_feet: given(&$t.clean_feet),
+            previews: given(&$t.previews),
+            checkpoint: given(&$t.checkpoint).map(|c| Given {
+                value: (c.value != "default").then(|| $resolve(&c.value)),
+                at: c.at,
+            }),
+            human_motion: given(&$t.human_motion).map(|m| Given {
+                value: $resolve(&m.value),
+                at: m.at,
+            }),
+            text_only: given(&$t.text_only),
+        }
+    };
+}
+
+/// Reads and checks a job file against the species `registry`; `overrides` (the command line)
+/// take precedence over every table of the file.
+pub fn read(path: &Path, registry: &[Species], overrides: &Layer) -> Result<JobFile> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    parse(&text, path, registry)
+    parse(&text, path, registry, overrides)
 }
 
 /// Parses and checks job file `text`; `path` names it in errors and anchors relative paths.
-pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
+pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -> Result<JobFile> {
     let at = |offset: usize, msg: String| Error::at(path, text, offset, msg);
     let file: FileToml = toml::from_str(text).map_err(|e| {
         let message = e.message().trim().to_lowercase().replace('\n', " ");
@@ -166,6 +187,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
         ));
     }
     let out = defaults.out.as_ref().map(|o| resolve(o.get_ref()));
+    let defaults_layer = layer_of!(defaults, resolve);
     let mut tasks = Vec::new();
     let mut names = HashSet::new();
     for job in &jobs {
@@ -186,140 +208,13 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
                 format!("job name '{name}' is used twice"),
             ));
         }
-        let pick = |own: &Option<Spanned<f64>>, def: &Option<Spanned<f64>>, fallback: f64| {
-            own.as_ref()
-                .or(def.as_ref())
-                .map_or((fallback, 0), |v| (*v.get_ref(), v.span().start))
-        };
-        let (seconds, s_at) = pick(&j.seconds, &defaults.seconds, 6.0);
-        let (fps, f_at) = pick(&j.fps, &defaults.fps, 30.0);
-        if !(seconds.is_finite() && seconds > 0.0 && seconds <= crate::generate::MAX_SECONDS) {
-            return Err(at(
-                s_at,
-                format!(
-                    "seconds = {seconds} (expected more than 0 and at most {})",
-                    crate::generate::MAX_SECONDS
-                ),
-            ));
-        }
-        if !(fps.is_finite() && (1.0..=crate::generate::MAX_FPS).contains(&fps)) {
-            return Err(at(
-                f_at,
-                format!("fps = {fps} (expected 1 to {})", crate::generate::MAX_FPS),
-            ));
-        }
-        let formats = match j.formats.as_ref().or(defaults.formats.as_ref()) {
-            None => vec![Format::Bvh, Format::Glb, Format::Usda],
-            Some(list) => {
-                if list.get_ref().is_empty() {
-                    return Err(at(
-                        list.span().start,
-                        "formats is empty (expected some of \"bvh\", \"glb\", \"usda\")".into(),
-                    ));
-                }
-                let mut out = Vec::new();
-                for f in list.get_ref() {
-                    let format = Format::of_name(f.get_ref()).ok_or_else(|| {
-                        at(
-                            f.span().start,
-                            format!(
-                                "unknown format {:?} (expected \"bvh\", \"glb\" or \"usda\")",
-                                f.get_ref()
-                            ),
-                        )
-                    })?;
-                    if !out.contains(&format) {
-                        out.push(format);
-                    }
-                }
-                out
-            }
-        };
-        let seeds: Vec<u64> = match j.seeds.as_ref().or(defaults.seeds.as_ref()) {
-            None => vec![0],
-            Some(list) => {
-                if list.get_ref().is_empty() {
-                    return Err(at(
-                        list.span().start,
-                        "seeds is empty (expected a list of whole numbers ≥ 0)".into(),
-                    ));
-                }
-                let mut seen = BTreeSet::new();
-                let mut out = Vec::new();
-                for s in list.get_ref() {
-                    if !seen.insert(*s.get_ref()) {
-                        return Err(at(
-                            s.span().start,
-                            format!("seed {} is listed twice", s.get_ref()),
-                        ));
-                    }
-                    out.push(*s.get_ref());
-                }
-                out
-            }
-        };
-        let in_place = j
-            .in_place
-            .as_ref()
-            .or(defaults.in_place.as_ref())
-            .is_some_and(|v| *v.get_ref());
-        let clean_feet = j
-            .clean_feet
-            .as_ref()
-            .or(defaults.clean_feet.as_ref())
-            .is_none_or(|v| *v.get_ref());
-        let previews = j
-            .previews
-            .as_ref()
-            .or(defaults.previews.as_ref())
-            .is_some_and(|v| *v.get_ref());
-        let checkpoint = match j.checkpoint.as_ref().or(defaults.checkpoint.as_ref()) {
-            Some(c) if c.get_ref() != "default" => {
-                let dir = resolve(c.get_ref());
-                if !dir.join("model.safetensors").is_file() {
-                    return Err(at(
-                        c.span().start,
-                        format!(
-                            "checkpoint {:?}: {} holds no model.safetensors (expected \"default\" \
-                             or a folder `omg train` wrote)",
-                            c.get_ref(),
-                            dir.display()
-                        ),
-                    ));
-                }
-                Some(dir)
-            }
-            _ => None,
-        };
-        let text_only = j
-            .text_only
-            .as_ref()
-            .or(defaults.text_only.as_ref())
-            .is_some_and(|v| *v.get_ref());
-        let motion = match j.human_motion.as_ref().or(defaults.human_motion.as_ref()) {
-            Some(m) if text_only => {
-                return Err(at(
-                    m.span().start,
-                    "human_motion and text_only = true exclude each other".into(),
-                ))
-            }
-            Some(m) => {
-                let file = resolve(m.get_ref());
-                if !file.is_file() {
-                    return Err(at(
-                        m.span().start,
-                        format!(
-                            "human_motion {:?}: no file at {} (expected a .bvh or .npy file)",
-                            m.get_ref(),
-                            file.display()
-                        ),
-                    ));
-                }
-                MotionSpec::File(file)
-            }
-            None if text_only => MotionSpec::TextOnly,
-            None => MotionSpec::Library,
-        };
+        let settings = Arc::new(TaskSettings::resolve(
+            &[&defaults_layer, &layer_of!(j, resolve), overrides],
+            &|o, m| match o {
+                Origin::Offset(o) => at(o, m),
+                Origin::Flag => Error::Argument(m),
+            },
+        )?);
         if j.prompts.get_ref().is_empty() {
             return Err(at(
                 j.prompts.span().start,
@@ -356,7 +251,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
             slug::slugs(&prompts).map_err(|(i, m)| at(j.prompts.get_ref()[i].span().start, m))?;
         for (prompt, slug) in prompts.iter().zip(&slugs) {
             for s in &species {
-                for &seed in &seeds {
+                for &seed in &settings.seeds {
                     tasks.push(Task {
                         index: tasks.len(),
                         id: format!("{name}/{}/{slug}-s{seed}", s.name),
@@ -364,14 +259,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species]) -> Result<JobFile> {
                         prompt: prompt.clone(),
                         species: s.clone(),
                         seed,
-                        seconds,
-                        fps,
-                        formats: formats.clone(),
-                        in_place,
-                        clean_feet,
-                        previews,
-                        checkpoint: checkpoint.clone(),
-                        motion: motion.clone(),
+                        settings: settings.clone(),
                     });
                 }
             }

@@ -1,6 +1,7 @@
 //! The batch pipeline (`omg batch JOBS.toml`, also behind `omg generate`): job files, output
 //! names, running tasks in parallel with resume and shards, and the manifest.
 //!
+//! - [`settings`]: task settings resolved from defaults, job file and command line.
 //! - [`jobs`]: the job file schema and its checks.
 //! - [`slug`]: safe file names from prompts.
 //! - [`run`]: running the tasks.
@@ -11,4 +12,5 @@ pub mod dailies;
 pub mod jobs;
 pub mod manifest;
 pub mod run;
+pub mod settings;
 pub mod slug;

@@ -144,15 +144,20 @@ pub fn file_path(task: &Task, format: io::Format) -> String {
 
 /// What a task's output depends on, hashed.
 fn key(task: &Task, texts: &Texts, checkpoint: &str, motion_hash: &str) -> String {
-    let formats: Vec<&str> = task.formats.iter().map(|f| f.extension()).collect();
+    let formats: Vec<&str> = task
+        .settings
+        .formats
+        .iter()
+        .map(|f| f.extension())
+        .collect();
     let mut value = serde_json::json!({
         "omg": VERSION, "checkpoint": checkpoint, "prompt": texts.animal, "human": texts.human,
-        "species": task.species.name, "seed": task.seed, "seconds": task.seconds, "fps": task.fps,
-        "formats": formats, "in_place": task.in_place, "clean_feet": task.clean_feet,
+        "species": task.species.name, "seed": task.seed, "seconds": task.settings.seconds, "fps": task.settings.fps,
+        "formats": formats, "in_place": task.settings.in_place, "clean_feet": task.settings.clean_feet,
         "motion": motion_hash,
     });
     // Only when on, so the keys of runs without previews stay what they were.
-    if task.previews {
+    if task.settings.previews {
         value["previews"] = serde_json::json!(true);
     }
     sha256(value.to_string().as_bytes())
@@ -181,20 +186,20 @@ pub fn run(
     }
     let mut checkpoints: BTreeMap<Option<PathBuf>, Checkpoint> = BTreeMap::new();
     for t in &tasks {
-        if !checkpoints.contains_key(&t.checkpoint) {
-            let ck = Checkpoint::load(t.checkpoint.as_deref())?;
-            checkpoints.insert(t.checkpoint.clone(), ck);
+        if !checkpoints.contains_key(&t.settings.checkpoint) {
+            let ck = Checkpoint::load(t.settings.checkpoint.as_deref())?;
+            checkpoints.insert(t.settings.checkpoint.clone(), ck);
         }
     }
     let mut motion_hash: BTreeMap<&MotionSpec, String> = BTreeMap::new();
     for t in &tasks {
-        if !motion_hash.contains_key(&t.motion) {
-            let h = match &t.motion {
+        if !motion_hash.contains_key(&t.settings.motion) {
+            let h = match &t.settings.motion {
                 MotionSpec::File(p) => sha256(&std::fs::read(p).map_err(|e| Error::io(p, e))?),
                 MotionSpec::Library => "library".into(),
                 MotionSpec::TextOnly => "text-only".into(),
             };
-            motion_hash.insert(&t.motion, h);
+            motion_hash.insert(&t.settings.motion, h);
         }
     }
     let texts: Vec<Texts> = tasks
@@ -208,8 +213,8 @@ pub fn run(
             key(
                 t,
                 x,
-                &checkpoints[&t.checkpoint].sha256,
-                &motion_hash[&t.motion],
+                &checkpoints[&t.settings.checkpoint].sha256,
+                &motion_hash[&t.settings.motion],
             )
         })
         .collect();
@@ -251,9 +256,9 @@ pub fn run(
     let mut clips: BTreeMap<&Path, std::result::Result<Arc<crate::motion::Clip>, String>> =
         BTreeMap::new();
     for &i in &pending {
-        if let MotionSpec::File(p) = &tasks[i].motion {
+        if let MotionSpec::File(p) = &tasks[i].settings.motion {
             if !clips.contains_key(p.as_path()) {
-                let ck = &checkpoints[&tasks[i].checkpoint];
+                let ck = &checkpoints[&tasks[i].settings.checkpoint];
                 let clip = human::load(p, &ck.human.skeleton, opts.joint_map.as_ref())
                     .map(Arc::new)
                     .map_err(|e| e.to_string());
@@ -277,8 +282,8 @@ pub fn run(
                     index: t.index,
                     total,
                 });
-                let ck = &checkpoints[&t.checkpoint];
-                let motion = match &t.motion {
+                let ck = &checkpoints[&t.settings.checkpoint];
+                let motion = match &t.settings.motion {
                     MotionSpec::Library => Ok(Motion::Library),
                     MotionSpec::TextOnly => Ok(Motion::TextOnly),
                     MotionSpec::File(p) => clips[p.as_path()]
@@ -294,11 +299,11 @@ pub fn run(
                     human_prompt: texts[i].human.clone(),
                     species: t.species.name.clone(),
                     seed: t.seed,
-                    seconds: t.seconds,
-                    fps: t.fps,
-                    frames: ((t.seconds * t.fps).round() as usize).max(1),
-                    in_place: t.in_place,
-                    clean_feet: t.clean_feet,
+                    seconds: t.settings.seconds,
+                    fps: t.settings.fps,
+                    frames: t.settings.frames(),
+                    in_place: t.settings.in_place,
+                    clean_feet: t.settings.clean_feet,
                     checkpoint: CheckpointRecord {
                         name: ck.name.clone(),
                         sha256: ck.sha256.clone(),
@@ -372,7 +377,7 @@ pub fn run(
     .write(&manifest)?;
     // A shard's page would overwrite its siblings' on shared storage: shards get theirs from
     // `omg report` once merged.
-    if opts.shard.is_none() && tasks.iter().any(|t| t.previews) {
+    if opts.shard.is_none() && tasks.iter().any(|t| t.settings.previews) {
         super::dailies::write(&opts.out)?;
     }
     drop(journal);
@@ -401,10 +406,10 @@ fn run_task(
         prompt: t.prompt.clone(),
         species: t.species.clone(),
         seed: t.seed,
-        seconds: t.seconds,
-        fps: t.fps,
-        in_place: t.in_place,
-        clean_feet: t.clean_feet,
+        seconds: t.settings.seconds,
+        fps: t.settings.fps,
+        in_place: t.settings.in_place,
+        clean_feet: t.settings.clean_feet,
         motion,
     };
     let g = generate::generate(
@@ -420,7 +425,7 @@ fn run_task(
         name: format!("{}_{}", t.species.name, stem.replace('-', "_")),
         ..ExportOptions::default()
     };
-    for &format in &t.formats {
+    for &format in &t.settings.formats {
         let bytes = io::encode(format, &g.skeleton, &g.clip, &options)?;
         let rel = file_path(t, format);
         let path = out.join(&rel);
@@ -437,7 +442,7 @@ fn run_task(
             bytes: bytes.len() as u64,
         });
     }
-    if t.previews {
+    if t.settings.previews {
         for (ext, bytes) in previews(&g.skeleton, &g.clip, &t.prompt)? {
             let rel = format!("{}.{ext}", t.id);
             write_atomic(&out.join(&rel), &bytes)?;

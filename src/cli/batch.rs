@@ -11,6 +11,7 @@ use clap::{Args, ValueEnum};
 
 use omg::batch::jobs::{self, JobFile};
 use omg::batch::run::{self, Event, Options, Summary};
+use omg::batch::settings::{Given, Layer, Origin};
 use omg::species;
 
 /// Arguments of `omg batch`.
@@ -79,10 +80,11 @@ pub fn default_jobs() -> usize {
 /// Runs `omg batch`.
 pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
     let registry = species::builtin()?;
-    let mut file = jobs::read(&args.job_file, &registry)?;
-    if args.previews {
-        file.tasks.iter_mut().for_each(|t| t.previews = true);
-    }
+    let overrides = Layer {
+        previews: args.previews.then(|| Given::new(true, Origin::Flag)),
+        ..Layer::default()
+    };
+    let file = jobs::read(&args.job_file, &registry, &overrides)?;
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     let out = match (&args.out, &file.out) {
         (Some(o), _) => o.clone(),
@@ -143,7 +145,12 @@ fn dry_run(
         out.display()
     )?;
     for t in tasks {
-        let files: Vec<String> = t.formats.iter().map(|f| run::file_path(t, *f)).collect();
+        let files: Vec<String> = t
+            .settings
+            .formats
+            .iter()
+            .map(|f| run::file_path(t, *f))
+            .collect();
         writeln!(
             stdout,
             "{:>5}  {:?} on {} seed {}, {} s at {} fps → {}",
@@ -151,8 +158,8 @@ fn dry_run(
             t.prompt,
             t.species.name,
             t.seed,
-            t.seconds,
-            t.fps,
+            t.settings.seconds,
+            t.settings.fps,
             files.join(", ")
         )?;
     }

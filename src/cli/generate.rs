@@ -2,15 +2,17 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use anyhow::bail;
 use clap::Args;
 
-use omg::batch::jobs::{JobFile, MotionSpec, Task};
+use omg::batch::jobs::{JobFile, Task};
 use omg::batch::run::{self, Options};
+use omg::batch::settings::{Given, Layer, Origin, TaskSettings};
 use omg::batch::slug;
-use omg::generate::{self, human};
-use omg::io::Format;
+use omg::error::Error;
+use omg::generate::human;
 use omg::species;
 use omg::text::prompt;
 
@@ -27,15 +29,15 @@ pub struct GenerateArgs {
     /// Seed: different seeds pick different fitting human motions.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Duration in seconds; the clip has round(seconds × fps) frames.
-    #[arg(long, default_value_t = 6.0)]
-    seconds: f64,
-    /// Frames per second of the output.
-    #[arg(long, default_value_t = 30.0)]
-    fps: f64,
-    /// Output formats, comma-separated: bvh, glb, usda.
-    #[arg(long, value_delimiter = ',', default_value = "bvh,glb,usda")]
-    formats: Vec<String>,
+    /// Duration in seconds (default 6, at least 0.1); the clip has round(seconds × fps) frames.
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Frames per second of the output (default 30, 1 to 240).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Output formats, comma-separated: bvh, glb, usda (default all three).
+    #[arg(long, value_delimiter = ',')]
+    formats: Option<Vec<String>>,
     /// Remove the root's horizontal motion (the animal stays on the spot).
     #[arg(long)]
     in_place: bool,
@@ -84,39 +86,36 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         bail!("{bad}");
     }
     let species = species::lookup(&args.species, &registry).map_err(anyhow::Error::msg)?;
-    generate::check(args.seconds, args.fps)?;
-    let mut formats = Vec::new();
-    for f in &args.formats {
-        match Format::of_name(f.trim()) {
-            Some(format) if !formats.contains(&format) => formats.push(format),
-            Some(_) => {}
-            None => bail!("--formats: unknown format {f:?} (expected bvh, glb or usda)"),
-        }
-    }
-    if formats.is_empty() {
-        bail!("--formats is empty (expected some of bvh, glb, usda)");
-    }
-    if let Some(c) = &args.checkpoint {
-        if !c.join("model.safetensors").is_file() {
-            bail!(
-                "--checkpoint {}: no model.safetensors there (expected a folder `omg train` wrote)",
-                c.display()
-            );
-        }
-    }
-    let motion = match (&args.human_motion, args.text_only) {
-        (Some(p), _) => {
-            if !p.is_file() {
-                bail!(
-                    "--human-motion {}: no such file (expected a .bvh or .npy file)",
-                    p.display()
-                );
-            }
-            MotionSpec::File(p.clone())
-        }
-        (None, true) => MotionSpec::TextOnly,
-        (None, false) => MotionSpec::Library,
+    let flag = |v| Some(Given::new(v, Origin::Flag));
+    let given = Layer {
+        seconds: args.seconds.and_then(flag),
+        fps: args.fps.and_then(flag),
+        formats: args.formats.as_ref().map(|list| {
+            Given::new(
+                list.iter()
+                    .map(|f| Given::new(f.clone(), Origin::Flag))
+                    .collect(),
+                Origin::Flag,
+            )
+        }),
+        seeds: Some(Given::new(
+            vec![Given::new(args.seed, Origin::Flag)],
+            Origin::Flag,
+        )),
+        in_place: args.in_place.then(|| Given::new(true, Origin::Flag)),
+        clean_feet: args.no_clean_feet.then(|| Given::new(false, Origin::Flag)),
+        previews: args.previews.then(|| Given::new(true, Origin::Flag)),
+        checkpoint: args
+            .checkpoint
+            .clone()
+            .map(|c| Given::new(Some(c), Origin::Flag)),
+        human_motion: args
+            .human_motion
+            .clone()
+            .map(|p| Given::new(p, Origin::Flag)),
+        text_only: args.text_only.then(|| Given::new(true, Origin::Flag)),
     };
+    let settings = TaskSettings::resolve(&[&given], &|_, m| Error::Argument(m))?;
     let joint_map = args
         .joint_map
         .as_deref()
@@ -132,14 +131,7 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         prompt: args.prompt.clone(),
         species,
         seed: args.seed,
-        seconds: args.seconds,
-        fps: args.fps,
-        formats,
-        in_place: args.in_place,
-        clean_feet: !args.no_clean_feet,
-        previews: args.previews,
-        checkpoint: args.checkpoint.clone(),
-        motion,
+        settings: Arc::new(settings),
     };
     let file = JobFile {
         path: PathBuf::from("<command line>"),
@@ -157,7 +149,7 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
     };
     let summary = execute(&file, &registry, &opts, args.progress)?;
     if args.progress != Progress::Json {
-        for f in &file.tasks[0].formats {
+        for f in &file.tasks[0].settings.formats {
             let path = args.out.join(run::file_path(&file.tasks[0], *f));
             if summary.failed == 0 {
                 println!("{}", path.display());

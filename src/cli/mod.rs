@@ -10,6 +10,7 @@ mod inspect;
 mod manifest;
 mod preview;
 mod report;
+mod settings;
 mod skeleton;
 mod species;
 mod train;
@@ -51,6 +52,8 @@ enum Command {
     Embed(embed::EmbedArgs),
     /// List the species omg can animate (`--json` for tools).
     Species(species::SpeciesArgs),
+    /// Print the task settings' defaults and limits (`--json` for tools).
+    Settings(settings::SettingsArgs),
     /// Build and inspect training datasets from motion capture.
     Data(data::DataArgs),
     /// Derive skeleton files from captures; list the built-in skeletons.
@@ -135,6 +138,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Skeleton(args) => done(skeleton::run(args)),
         Command::Data(args) => done(data::run(args)),
         Command::Species(args) => done(species::run(args)),
+        Command::Settings(args) => done(settings::run(args)),
         Command::Embed(args) => done(embed::run(args)),
         Command::Train(args) => done(train::run(args)),
     }

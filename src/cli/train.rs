@@ -75,9 +75,9 @@ fn train_run(cfg: &TrainConfig, args: &TrainArgs) -> anyhow::Result<()> {
         let f = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
         let left = (total - line.step) as f64 / line.steps_per_s.max(1e-9);
         let msg = format!(
-            "step {}/{} {:.2} steps/s eta {:.0} min | total {:.4} jrec h {:.4} a {:.4} trec h {:.4} a {:.4} clip h {:.3} a {:.3} cons {:.4} clip~ {:.3} ee {:.5} ee-pos {:.4}",
+            "step {}/{} {:.2} steps/s eta {:.0} min | total {:.4} jrec h {:.4} a {:.4} trec h {:.4} a {:.4} clip h {:.3} a {:.3} cons {:.4} clip~ {:.3} ee {:.5} ee-pos {:.4} ground {:.4}",
             line.step, total, line.steps_per_s, left / 60.0, f("total"), f("jrec_h"), f("jrec_a"), f("trec_h"), f("trec_a"),
-            f("clip_h"), f("clip_a"), f("cons"), f("clip_swap"), f("ee"), f("ee_pos"),
+            f("clip_h"), f("clip_a"), f("cons"), f("clip_swap"), f("ee"), f("ee_pos"), f("ground"),
         );
         if tty {
             eprint!("\r{msg}");

@@ -42,11 +42,22 @@ use crate::motion::skeleton::PRIMAL_SLOTS;
 use checkpoint::Checkpoint;
 use retrieval::Query;
 
+/// Shortest allowed clip, seconds.
+pub const MIN_SECONDS: f64 = 0.1;
+
 /// Longest allowed clip, seconds.
 pub const MAX_SECONDS: f64 = 600.0;
 
+/// Lowest allowed frame rate.
+pub const MIN_FPS: f64 = 1.0;
+
 /// Highest allowed frame rate.
 pub const MAX_FPS: f64 = 240.0;
+
+/// Frames of a clip of `seconds` at `fps`: `round(seconds × fps)`, at least 1.
+pub fn frames(seconds: f64, fps: f64) -> usize {
+    ((seconds * fps).round() as usize).max(1)
+}
 
 /// Where the human motion comes from.
 #[derive(Clone, Debug)]
@@ -85,7 +96,7 @@ pub struct Request {
 impl Request {
     /// Frames of the output clip.
     pub fn frames(&self) -> usize {
-        ((self.seconds * self.fps).round() as usize).max(1)
+        frames(self.seconds, self.fps)
     }
 }
 
@@ -177,14 +188,14 @@ pub struct Generated {
 
 /// Checks a request's numbers.
 pub fn check(seconds: f64, fps: f64) -> Result<()> {
-    if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_SECONDS) {
+    if !(seconds.is_finite() && (MIN_SECONDS..=MAX_SECONDS).contains(&seconds)) {
         return Err(Error::Argument(format!(
-            "seconds {seconds} is out of range (expected more than 0 and at most {MAX_SECONDS})"
+            "seconds {seconds} is out of range (expected {MIN_SECONDS} to {MAX_SECONDS})"
         )));
     }
-    if !(fps.is_finite() && (1.0..=MAX_FPS).contains(&fps)) {
+    if !(fps.is_finite() && (MIN_FPS..=MAX_FPS).contains(&fps)) {
         return Err(Error::Argument(format!(
-            "fps {fps} is out of range (expected 1 to {MAX_FPS})"
+            "fps {fps} is out of range (expected {MIN_FPS} to {MAX_FPS})"
         )));
     }
     Ok(())

@@ -36,6 +36,9 @@ pub enum Format {
 }
 
 impl Format {
+    /// Every format, in the default output order.
+    pub const ALL: [Format; 3] = [Format::Bvh, Format::Glb, Format::Usda];
+
     /// The format of `path` by its extension (case-insensitive).
     pub fn of_path(path: &Path) -> Result<Format> {
         let ext = path

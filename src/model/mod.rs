@@ -80,6 +80,12 @@ pub struct ModelConfig {
     /// human vs translated animal (0 = off, as in the paper).
     #[serde(default)]
     pub lambda_ee_pos: f64,
+    /// λ6: ground contact. Per frame, the soft minimum of the translated animal's front paws'
+    /// heights and that of its hind paws (each above its rest clearance, ÷ body height) follow
+    /// the human's lowest foot: a planted human keeps a front and a hind paw on the floor, a
+    /// jumping one lifts both (0 = off, as in the paper).
+    #[serde(default)]
+    pub lambda_ground: f64,
     /// Train the animal autoencoder, head and D_t only: no human data, no transfer (the
     /// "animal-only" baseline of the evaluation).
     #[serde(default)]
@@ -107,6 +113,7 @@ impl ModelConfig {
             lambda_clip_swap: 1.0,
             lambda_ee: 100.0,
             lambda_ee_pos: 0.0,
+            lambda_ground: 0.0,
             animal_only: false,
         }
     }

@@ -134,8 +134,11 @@ pub struct Kinematic {
     pub parents: Vec<Option<usize>>,
     /// Offsets `(J, 3)`, metres.
     pub offsets: Tensor,
-    /// End effectors, in the paired order.
+    /// End effectors, in the paired order: right and left foot (hind paw), head, right and left
+    /// hand (front paw).
     pub end_effectors: Tensor,
+    /// Rest height of each end effector above the floor `(E,)`, metres: its height when planted.
+    pub clearance: Tensor,
     /// Standing height used to make velocities scale free, metres.
     pub height: f64,
     /// Feature mean `(J+1, 6)` and standard deviation, to denormalise.
@@ -184,6 +187,8 @@ pub struct Terms {
     pub ee: f32,
     /// End-effector displacements from their mean pose, human vs translated animal.
     pub ee_pos: f32,
+    /// Ground contact, human's lowest foot vs translated animal's lowest front and hind paw.
+    pub ground: f32,
     /// The weighted sum.
     pub total: f32,
 }
@@ -254,6 +259,38 @@ fn ee_displacement(ee: &Tensor, mask: &Tensor, k: &Kinematic) -> Result<Tensor> 
     ee.broadcast_sub(&mean)? / k.height
 }
 
+/// Soft minimum (temperature 0.05 body heights) over end effectors `first` and `first + 1` of
+/// their heights above rest clearance ÷ body height: `ee` `(batch, frames, E, 3)` →
+/// `(batch, frames)`. Gradient reaches both, most of it the lower.
+fn lowest_pair(ee: &Tensor, first: usize, k: &Kinematic) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    const TAU: f64 = 0.05;
+    let (b, t, e, _) = ee.dims4()?;
+    let h = ee
+        .narrow(3, 1, 1)?
+        .reshape((b, t, e))?
+        .broadcast_sub(&k.clearance)?
+        .narrow(2, first, 2)?;
+    let h = (h / k.height)?;
+    let low = h.min_keepdim(2)?.detach();
+    let soft = (h.broadcast_sub(&low)? / -TAU)?
+        .exp()?
+        .sum_keepdim(2)?
+        .log()?;
+    (low - (soft * TAU)?)?.reshape((b, t))
+}
+
+/// The ground term: both of the animal's pairs of paws against the human's feet, `(batch,
+/// frames)` masked mean of squared differences in body heights.
+fn ground(eh: &Tensor, ea: &Tensor, mask: &Tensor, batch: &Batch) -> Result<Tensor> {
+    let feet = lowest_pair(eh, 0, &batch.human_fk)?.detach();
+    let hind = lowest_pair(ea, 0, &batch.species_fk)?;
+    let front = lowest_pair(ea, 3, &batch.species_fk)?;
+    let pairs = Tensor::stack(&[hind, front], 2)?;
+    let target = Tensor::stack(&[&feet, &feet], 2)?;
+    masked_mse(&pairs, &target, mask)
+}
+
 impl Network {
     /// The training objective on `batch`: the total (for backprop) and every term.
     pub fn losses(&self, batch: &Batch) -> Result<(Tensor, Terms)> {
@@ -300,12 +337,19 @@ impl Network {
         } else {
             Tensor::zeros((), ee.dtype(), ee.device())?
         };
+        let ground = if cfg.lambda_ground > 0.0 {
+            ground(&eh, &ea, mask, batch)?
+        } else {
+            Tensor::zeros((), ee.dtype(), ee.device())?
+        };
         terms.ee_pos = ee_pos.to_scalar()?;
+        terms.ground = ground.to_scalar()?;
         terms.cons = cons.to_scalar()?;
         terms.clip_swap = clip_swap.to_scalar()?;
         terms.ee = ee.to_scalar()?;
         let cross = (((cons * cfg.lambda_cons)? + (clip_swap * cfg.lambda_clip_swap)?)?
-            + ((ee * cfg.lambda_ee)? + (ee_pos * cfg.lambda_ee_pos)?)?)?;
+            + ((ee * cfg.lambda_ee)? + (ee_pos * cfg.lambda_ee_pos)?)?
+            + (ground * cfg.lambda_ground)?)?;
         let total = if cfg.animal_only {
             la
         } else {

@@ -45,6 +45,7 @@ pub fn kinematic(name: &str) -> crate::error::Result<(Kinematic, usize, [usize; 
         parents: s.joints().iter().map(|x| x.parent.map(|p| p.0)).collect(),
         offsets: Tensor::from_vec(offsets, (j, 3), &dev).map_err(ce)?,
         end_effectors: Tensor::from_vec(ee, 5, &dev).map_err(ce)?,
+        clearance: Tensor::zeros(5, DType::F32, &dev).map_err(ce)?,
         height: 1.0,
         mean: Tensor::zeros((j + 1, 6), DType::F32, &dev).map_err(ce)?,
         std: Tensor::ones((j + 1, 6), DType::F32, &dev).map_err(ce)?,

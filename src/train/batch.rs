@@ -140,6 +140,11 @@ pub fn kinematic(
     )[0];
     let height = rest[roles.primal[3].0].y - floor;
     let ee: Vec<u32> = roles.end_effectors.iter().map(|e| e.0 as u32).collect();
+    let clearance: Vec<f32> = roles
+        .end_effectors
+        .iter()
+        .map(|e| (rest[e.0].y - floor) as f32)
+        .collect();
     let flat = |v: &[[f32; 6]]| v.iter().flatten().copied().collect::<Vec<f32>>();
     let err = |e: candle_core::Error| Error::Argument(format!("kinematic tensors: {e}"));
     Ok(Kinematic {
@@ -150,6 +155,7 @@ pub fn kinematic(
             .collect(),
         offsets: Tensor::from_vec(offsets, (j, 3), device).map_err(err)?,
         end_effectors: Tensor::from_vec(ee.clone(), ee.len(), device).map_err(err)?,
+        clearance: Tensor::from_vec(clearance, ee.len(), device).map_err(err)?,
         height,
         mean: Tensor::from_vec(flat(mean), (j + 1, 6), device).map_err(err)?,
         std: Tensor::from_vec(flat(std), (j + 1, 6), device).map_err(err)?,

@@ -436,6 +436,57 @@ fn bad_job_files_name_line_and_column_and_write_nothing() {
 }
 
 #[test]
+fn bad_generate_flags_name_the_flag_and_write_nothing() {
+    let dir = scratch();
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["--seconds", "0.05"],
+            "--seconds 0.05 (expected 0.1 to 600)",
+        ),
+        (&["--fps", "500"], "--fps 500 (expected 1 to 240)"),
+        (
+            &["--formats", "bvh,fbx"],
+            "--formats [\"fbx\"]: unknown format",
+        ),
+        (
+            &["--checkpoint", "nowhere"],
+            "--checkpoint \"nowhere\": no model.safetensors",
+        ),
+        (
+            &["--human-motion", "nowhere.bvh"],
+            "--human-motion \"nowhere.bvh\": no such file",
+        ),
+    ];
+    for (i, (flags, want)) in cases.iter().enumerate() {
+        let out = dir.path().join(format!("out{i}"));
+        let args = [&["generate", "a dog walks", "--species", "dog"], *flags].concat();
+        let r = omg(&[&args[..], &["-o", out.to_str().unwrap()]].concat());
+        assert_eq!(r.status.code(), Some(2), "case {i}: {}", text(&r));
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(want), "case {i}: want {want:?}: {err}");
+        assert!(!out.exists(), "case {i} wrote output");
+    }
+    // The same limits hold in a job file and are printed by `omg settings`.
+    let jobs = dir.path().join("short.toml");
+    std::fs::write(
+        &jobs,
+        "[[job]]\nname = 'a'\nprompts = ['x']\nspecies = ['dog']\nseconds = 0.05\n",
+    )
+    .unwrap();
+    let r = batch(&jobs, &dir.path().join("short"), &[]);
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("short.toml:5:11: seconds = 0.05"));
+    let r = omg(&["settings", "--json"]);
+    let s: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(s["seconds_range"], serde_json::json!([0.1, 600.0]), "{s}");
+    assert_eq!(
+        s["formats"],
+        serde_json::json!(["bvh", "glb", "usda"]),
+        "{s}"
+    );
+}
+
+#[test]
 fn human_motion_files_drive_the_animal() {
     let Some(data) = data_dir() else { return };
     if !have_text_model() {

@@ -271,3 +271,12 @@ def test_cli_error_messages():
         cli.find_executable(str(common.REPO / "no-such-omg"))
     with pytest.raises(cli.OmgError, match="not executable"):
         cli.find_executable(str(MANIFEST))
+
+
+def test_defaults_match_omg_settings():
+    """The add-on's seconds / fps defaults and limits are omg's (`omg settings --json`)."""
+    out = subprocess.run([str(common.omg_bin()), "settings", "--json"], capture_output=True, text=True,
+                         check=True).stdout
+    s = json.loads(out)
+    assert (cli.DEFAULT_SECONDS, [cli.MIN_SECONDS, cli.MAX_SECONDS]) == (s["seconds"], s["seconds_range"])
+    assert (cli.DEFAULT_FPS, [cli.MIN_FPS, cli.MAX_FPS]) == (s["fps"], s["fps_range"])
