@@ -15,9 +15,11 @@
 //!   training step's hot path as fused candle ops over hand-written kernels, with the composed
 //!   reference beside them.
 //! - [`train`]: the training loop, batches, Adam, checkpoints (`omg train`).
-//! - [`generate`]: text → animal motion with a checkpoint, and the post-processing.
-//! - [`batch`]: job files, manifests, resume, shards (`omg batch`).
-//! - [`eval`]: the independent evaluator, metrics, protocols, the semantic suite (`omg eval`).
+//! - [`generate`]: text → animal motion with a checkpoint: its libraries, retrieval, the
+//!   network's inference steps, and the post-processing.
+//! - [`batch`]: task settings, job files, tasks, manifests, resume, shards (`omg batch`).
+//! - [`eval`]: the independent evaluator, metrics, protocols, the semantic suite, and whole
+//!   evaluations as `omg eval` runs them ([`eval::run`]).
 //! - [`rng`]: the seeded generator every stage shares.
 //! - [`error`]: the library's [`Error`].
 //!

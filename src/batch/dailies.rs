@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::generate::Source;
 use crate::io::atomic::write_atomic;
 
-use super::manifest::{Manifest, Status, TaskRecord};
+use super::manifest::{FileFormat, Manifest, Status, TaskRecord};
 
 /// The page's file name at the output root.
 pub const PAGE: &str = "index.html";
@@ -109,7 +109,7 @@ fn card(t: &TaskRecord, root: &Path) -> String {
         .filter(|f| !root.join(&f.path).is_file())
         .map(|f| f.path.as_str())
         .collect();
-    match t.files.iter().find(|f| f.format == "gif") {
+    match t.files.iter().find(|f| f.format == FileFormat::Gif) {
         _ if t.status == Status::Failed => {
             let error = t.error.as_deref().unwrap_or("failed");
             let _ = write!(s, "<div class=\"none\">failed: {}</div>", esc(error));
@@ -149,9 +149,18 @@ fn card(t: &TaskRecord, root: &Path) -> String {
     s.push_str("<p class=\"links\">");
     for f in &t.files {
         if missing.contains(&f.path.as_str()) {
-            let _ = write!(s, "<span class=\"gone\">{} missing</span> ", esc(&f.format));
+            let _ = write!(
+                s,
+                "<span class=\"gone\">{} missing</span> ",
+                f.format.extension()
+            );
         } else {
-            let _ = write!(s, "<a href=\"{}\">{}</a> ", href(&f.path), esc(&f.format));
+            let _ = write!(
+                s,
+                "<a href=\"{}\">{}</a> ",
+                href(&f.path),
+                f.format.extension()
+            );
         }
     }
     s.push_str("</p></div>\n");

@@ -221,32 +221,8 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
                 format!("job '{name}' has no prompts"),
             ));
         }
-        if j.species.get_ref().is_empty() {
-            return Err(at(
-                j.species.span().start,
-                format!("job '{name}' has no species"),
-            ));
-        }
-        let mut species = Vec::new();
-        for s in j.species.get_ref() {
-            let found =
-                species::lookup(s.get_ref(), registry).map_err(|m| at(s.span().start, m))?;
-            if species.iter().any(|x: &Species| x.name == found.name) {
-                return Err(at(
-                    s.span().start,
-                    format!("species '{}' is listed twice", found.name),
-                ));
-            }
-            species.push(found);
-        }
-        let mut prompts = Vec::new();
-        for p in j.prompts.get_ref() {
-            let prompt = p.get_ref();
-            if let Some(bad) = crate::text::prompt::check(prompt) {
-                return Err(at(p.span().start, bad));
-            }
-            prompts.push(prompt.clone());
-        }
+        let species = job_species(j, registry, &at)?;
+        let prompts = job_prompts(j, &at)?;
         let slugs =
             slug::slugs(&prompts).map_err(|(i, m)| at(j.prompts.get_ref()[i].span().start, m))?;
         for (prompt, slug) in prompts.iter().zip(&slugs) {
@@ -270,4 +246,44 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
         out,
         tasks,
     })
+}
+
+/// A job's species, each once, checked against `registry`.
+fn job_species(
+    j: &JobToml,
+    registry: &[Species],
+    at: &dyn Fn(usize, String) -> Error,
+) -> Result<Vec<Species>> {
+    let name = j.name.get_ref();
+    if j.species.get_ref().is_empty() {
+        return Err(at(
+            j.species.span().start,
+            format!("job '{name}' has no species"),
+        ));
+    }
+    let mut species: Vec<Species> = Vec::new();
+    for s in j.species.get_ref() {
+        let found = species::lookup(s.get_ref(), registry).map_err(|m| at(s.span().start, m))?;
+        if species.iter().any(|x| x.name == found.name) {
+            return Err(at(
+                s.span().start,
+                format!("species '{}' is listed twice", found.name),
+            ));
+        }
+        species.push(found);
+    }
+    Ok(species)
+}
+
+/// A job's prompts, each checked ([`crate::text::prompt::check`]).
+fn job_prompts(j: &JobToml, at: &dyn Fn(usize, String) -> Error) -> Result<Vec<String>> {
+    let mut prompts = Vec::new();
+    for p in j.prompts.get_ref() {
+        let prompt = p.get_ref();
+        if let Some(bad) = crate::text::prompt::check(prompt) {
+            return Err(at(p.span().start, bad));
+        }
+        prompts.push(prompt.clone());
+    }
+    Ok(prompts)
 }

@@ -15,11 +15,60 @@ use crate::error::{Error, Result};
 use crate::generate::Source;
 use crate::io::atomic::write_atomic;
 
+/// What a written file is: a motion format, or a preview.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FileFormat {
+    /// Biovision hierarchy.
+    Bvh,
+    /// glTF 2.0 binary.
+    Glb,
+    /// USD ASCII.
+    Usda,
+    /// A contact sheet.
+    Png,
+    /// A moving thumbnail.
+    Gif,
+}
+
+impl FileFormat {
+    /// The file name extension, also its name in the manifest.
+    pub fn extension(self) -> &'static str {
+        match self {
+            FileFormat::Bvh => "bvh",
+            FileFormat::Glb => "glb",
+            FileFormat::Usda => "usda",
+            FileFormat::Png => "png",
+            FileFormat::Gif => "gif",
+        }
+    }
+
+    /// The motion format, unless it is a preview.
+    pub fn motion(self) -> Option<crate::io::Format> {
+        match self {
+            FileFormat::Bvh => Some(crate::io::Format::Bvh),
+            FileFormat::Glb => Some(crate::io::Format::Glb),
+            FileFormat::Usda => Some(crate::io::Format::Usda),
+            FileFormat::Png | FileFormat::Gif => None,
+        }
+    }
+}
+
+impl From<crate::io::Format> for FileFormat {
+    fn from(f: crate::io::Format) -> FileFormat {
+        match f {
+            crate::io::Format::Bvh => FileFormat::Bvh,
+            crate::io::Format::Glb => FileFormat::Glb,
+            crate::io::Format::Usda => FileFormat::Usda,
+        }
+    }
+}
+
 /// One written file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FileRecord {
-    /// `bvh`, `glb` or `usda`.
-    pub format: String,
+    /// What it is.
+    pub format: FileFormat,
     /// Path relative to the manifest's folder, `/`-separated.
     pub path: String,
     /// SHA-256 of the file's bytes, hex.

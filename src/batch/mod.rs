@@ -5,6 +5,8 @@
 //! - [`jobs`]: the job file schema and its checks.
 //! - [`slug`]: safe file names from prompts.
 //! - [`run`]: running the tasks.
+//! - [`task`]: one task's key, record, generation and files.
+//! - [`shard`]: `--shard I/N`.
 //! - [`manifest`]: the manifest, the resume journal and shard merging.
 //! - [`dailies`]: the `index.html` review page of a run's previews.
 
@@ -13,4 +15,6 @@ pub mod jobs;
 pub mod manifest;
 pub mod run;
 pub mod settings;
+pub mod shard;
 pub mod slug;
+pub mod task;

@@ -12,6 +12,7 @@ use clap::{Args, ValueEnum};
 use omg::batch::jobs::{self, JobFile};
 use omg::batch::run::{self, Event, Options, Summary};
 use omg::batch::settings::{Given, Layer, Origin};
+use omg::batch::shard::{self, Shard};
 use omg::species;
 
 /// Arguments of `omg batch`.
@@ -58,20 +59,6 @@ pub enum Progress {
     None,
 }
 
-/// Parses `I/N` (1 ≤ I ≤ N).
-fn parse_shard(text: &str) -> anyhow::Result<(usize, usize)> {
-    let parsed = text.split_once('/').and_then(|(i, n)| {
-        Some((
-            i.trim().parse::<usize>().ok()?,
-            n.trim().parse::<usize>().ok()?,
-        ))
-    });
-    match parsed {
-        Some((i, n)) if n >= 1 && (1..=n).contains(&i) => Ok((i, n)),
-        _ => bail!("--shard {text:?}: expected I/N with 1 ≤ I ≤ N, e.g. 2/8"),
-    }
-}
-
 /// Default worker count: the machine's cores.
 pub fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -85,7 +72,7 @@ pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
         ..Layer::default()
     };
     let file = jobs::read(&args.job_file, &registry, &overrides)?;
-    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    let shard = args.shard.as_deref().map(str::parse::<Shard>).transpose()?;
     let out = match (&args.out, &file.out) {
         (Some(o), _) => o.clone(),
         (None, Some(o)) => o.clone(),
@@ -128,18 +115,18 @@ pub fn exit_code(summary: &Summary) -> ExitCode {
 
 fn dry_run(
     file: &JobFile,
-    shard: Option<(usize, usize)>,
+    shard: Option<Shard>,
     out: &std::path::Path,
 ) -> anyhow::Result<ExitCode> {
-    let tasks = run::selected(file, shard);
+    let tasks = shard::selected(file, shard);
     let mut stdout = std::io::stdout().lock();
     writeln!(
         stdout,
         "{}: {} tasks{} into {}",
         file.path.display(),
         tasks.len(),
-        shard.map_or(String::new(), |(i, n)| format!(
-            " (shard {i}/{n} of {})",
+        shard.map_or(String::new(), |s| format!(
+            " (shard {s} of {})",
             file.tasks.len()
         )),
         out.display()

@@ -8,6 +8,7 @@ use clap::{Args, Subcommand};
 
 use omg::data::build::{self, DomainSource};
 use omg::data::detect;
+use omg::data::split::Split;
 use omg::data::store;
 use omg::io::ExportOptions;
 use omg::motion::skeleton_file;
@@ -133,7 +134,7 @@ fn run_build(a: BuildArgs) -> anyhow::Result<()> {
         eprintln!("omg: warning: {w}");
     }
     store::write(&built.dataset, &a.out)?;
-    for (name, d) in &built.dataset.index.domains {
+    for (name, d) in built.dataset.index.domains.iter() {
         println!(
             "{name}: {} clips, {} windows, {} frames",
             d.clips.len(),
@@ -160,7 +161,7 @@ fn run_build(a: BuildArgs) -> anyhow::Result<()> {
 
 fn run_stats(dir: PathBuf) -> anyhow::Result<()> {
     let dataset = store::read(&dir)?;
-    for (name, d) in &dataset.index.domains {
+    for (name, d) in dataset.index.domains.iter() {
         let captions: usize = d.windows.iter().map(|w| w.captions.len()).sum();
         println!(
             "{name} ({}): {} clips, {} windows, {} frames ({:.1} min at 20 fps), {captions} captions",
@@ -170,7 +171,7 @@ fn run_stats(dir: PathBuf) -> anyhow::Result<()> {
             d.frames,
             d.frames as f64 / omg::data::canonical::FPS / 60.0
         );
-        for split in ["train", "test"] {
+        for split in [Split::Train, Split::Test] {
             let clips: Vec<usize> = (0..d.clips.len())
                 .filter(|&i| d.clips[i].split == split)
                 .collect();

@@ -1,7 +1,7 @@
 //! `omg eval`: score the shipped checkpoint and baselines with the independent evaluator, and
 //! `omg eval train-evaluator` to train that evaluator.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -9,11 +9,8 @@ use clap::{Args, Subcommand};
 
 use omg::data::store;
 use omg::eval::evaluator::{Evaluator, EvaluatorConfig};
-use omg::eval::protocol::{self, Settings, System};
-use omg::eval::report::Report;
-use omg::eval::sources::Sources;
+use omg::eval::run::{self, Ablation, Plan, SystemKind};
 use omg::generate::checkpoint::Checkpoint;
-use omg::io::atomic::write_atomic;
 use omg::text::cache::{self as text_cache, CachedEncoder};
 use omg::text::encoder::{self, TextEncoder};
 
@@ -99,155 +96,128 @@ enum EvalCommand {
     },
 }
 
-/// The systems scored on the main checkpoint: key, report name, text-only, clean feet.
-const MODELS: [(&str, &str, bool, bool); 3] = [
-    ("full", "omg (full model)", false, true),
-    ("full-raw", "omg, --no-clean-feet", false, false),
-    ("text-only", "omg, text-only rollout", true, true),
-];
-
-/// The baseline and ablations the issue asks for (each `pipelines/train-NAME.toml`), with what
-/// they change.
-const ABLATIONS: [(&str, &str); 4] = [
-    ("animal-only", "animal data only, text-only rollout"),
-    ("no-ee", "λ5 L_ee = 0"),
-    ("no-cons", "λ3 L_cons = 0"),
-    ("mlp-head", "MLP latent head"),
-];
-
-/// The optimizer steps a checkpoint folder was trained for, from the `state.json` that
-/// `omg train` writes next to it (`None` when it is missing or unreadable).
-fn trained_steps(dir: &std::path::Path) -> Option<u64> {
-    let bytes = std::fs::read(dir.join("state.json")).ok()?;
-    serde_json::from_slice::<serde_json::Value>(&bytes).ok()?["step"].as_u64()
+/// The command line as run, with `omg` for argv[0] whatever path the binary ran from.
+fn command_line() -> String {
+    std::iter::once("omg".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Runs `omg eval semantics`.
 fn semantics(
-    checkpoint: Option<&std::path::Path>,
+    checkpoint: Option<&Path>,
     quick: bool,
     clean_feet: bool,
     seeds: &[u64],
-    data: Option<&std::path::Path>,
-    text_model: Option<&std::path::Path>,
-    out: &std::path::Path,
+    data: Option<&Path>,
+    text_model: Option<&Path>,
+    out: &Path,
 ) -> anyhow::Result<()> {
-    use omg::eval::semantics;
-    let start = Instant::now();
     let ck = Checkpoint::load(checkpoint)?;
     let model = TextEncoder::load(&encoder::locate(text_model)?)?;
     let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
     let mut embed = |t: &[&str]| cached.embed(t);
-    let (cases, seeds) = if quick {
-        (semantics::quick(), &seeds[..1.min(seeds.len())])
-    } else {
-        (semantics::CASES.to_vec(), seeds)
-    };
-    if seeds.is_empty() {
-        bail!("--seeds: expected at least one seed");
-    }
-    let outcomes = semantics::run(&ck, &cases, seeds, clean_feet, &mut embed)?;
-    let default_data = std::path::Path::new("data/omg");
+    let default_data = Path::new("data/omg");
     let data = data.or_else(|| {
         default_data
             .join("index.json")
             .is_file()
             .then_some(default_data)
     });
-    let calibration = match data {
-        Some(d) => {
-            let dataset = store::read(d).with_context(|| format!("dataset {}", d.display()))?;
-            Some(semantics::calibration::calibrate(&dataset)?)
-        }
-        None => None,
-    };
-    let command = std::iter::once("omg".to_string())
-        .chain(std::env::args().skip(1))
-        .collect::<Vec<_>>()
-        .join(" ");
-    let heading = format!(
-        "# omg semantic suite\n\n`{command}` — omg {}, checkpoint {} ({}), {:.0} s.",
-        env!("CARGO_PKG_VERSION"),
-        ck.name,
-        &ck.sha256[..12],
-        start.elapsed().as_secs_f64()
-    );
-    std::fs::create_dir_all(out)?;
-    let mut md = semantics::markdown(&outcomes, &heading);
-    if let Some(c) = &calibration {
-        md.push_str("\n## The checks on real motion\n\n");
-        md.push_str(&semantics::calibration::markdown(c));
-    }
-    write_atomic(&out.join("semantics.md"), md.as_bytes())?;
-    let mut json = serde_json::to_vec_pretty(&serde_json::json!({
-        "checkpoint": format!("{} ({})", ck.name, &ck.sha256[..12]),
-        "pass_rate": semantics::pass_rate(&outcomes),
-        "outcomes": outcomes,
-        "calibration": calibration,
-    }))?;
-    json.push(b'\n');
-    write_atomic(&out.join("semantics.json"), &json)?;
+    let dataset = data
+        .map(|d| store::read(d).with_context(|| format!("dataset {}", d.display())))
+        .transpose()?;
+    let report = run::semantic_suite(
+        &ck,
+        quick,
+        clean_feet,
+        seeds,
+        dataset.as_ref(),
+        command_line(),
+        &mut embed,
+    )?;
+    report.write(out)?;
+    let (pass, all) = report.passed();
     eprintln!(
-        "{} of {} pass ({:.0} %); wrote {}",
-        outcomes.iter().filter(|o| o.pass).count(),
-        outcomes.len(),
-        100.0 * semantics::pass_rate(&outcomes),
+        "{pass} of {all} pass ({:.0} %); wrote {}",
+        100.0 * pass as f64 / all.max(1) as f64,
         out.join("semantics.md").display()
+    );
+    Ok(())
+}
+
+/// Runs `omg eval train-evaluator`.
+fn train_evaluator(
+    data: &Path,
+    out: &Path,
+    steps: Option<usize>,
+    text_model: Option<&Path>,
+) -> anyhow::Result<()> {
+    let dataset = store::read(data).with_context(|| format!("dataset {}", data.display()))?;
+    let model = TextEncoder::load(&encoder::locate(text_model)?)?;
+    let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
+    let mut embed = |t: &[&str]| cached.embed(t);
+    let mut cfg = EvaluatorConfig::default();
+    if let Some(s) = steps {
+        cfg.steps = s;
+    }
+    let start = Instant::now();
+    let e = omg::eval::train_evaluator(&dataset, cfg, &mut embed, |step, loss| {
+        eprintln!("step {step} loss {loss:.4}");
+    })?;
+    e.save(out)?;
+    eprintln!(
+        "wrote {} in {:.0} s; test retrieval {}",
+        out.display(),
+        start.elapsed().as_secs_f64(),
+        e.cfg.quality
     );
     Ok(())
 }
 
 /// Runs `omg eval`.
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
-    if let Some(EvalCommand::Semantics {
-        checkpoint,
-        quick,
-        no_clean_feet,
-        seeds,
-        data,
-        text_model,
-        out,
-    }) = &args.command
-    {
-        return semantics(
-            checkpoint.as_deref(),
-            *quick,
-            !*no_clean_feet,
+    match &args.command {
+        Some(EvalCommand::Semantics {
+            checkpoint,
+            quick,
+            no_clean_feet,
             seeds,
-            data.as_deref(),
-            text_model.as_deref(),
+            data,
+            text_model,
             out,
-        );
-    }
-    if let Some(EvalCommand::TrainEvaluator {
-        data,
-        out,
-        steps,
-        text_model,
-    }) = &args.command
-    {
-        let dataset = store::read(data).with_context(|| format!("dataset {}", data.display()))?;
-        let model = TextEncoder::load(&encoder::locate(text_model.as_deref())?)?;
-        let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
-        let mut embed = |t: &[&str]| cached.embed(t);
-        let mut cfg = EvaluatorConfig::default();
-        if let Some(s) = steps {
-            cfg.steps = *s;
+        }) => {
+            return semantics(
+                checkpoint.as_deref(),
+                *quick,
+                !*no_clean_feet,
+                seeds,
+                data.as_deref(),
+                text_model.as_deref(),
+                out,
+            )
         }
-        let start = Instant::now();
-        let e = omg::eval::train_evaluator(&dataset, cfg, &mut embed, |step, loss| {
-            eprintln!("step {step} loss {loss:.4}");
-        })?;
-        e.save(out)?;
-        eprintln!(
-            "wrote {} in {:.0} s; test retrieval {}",
-            out.display(),
-            start.elapsed().as_secs_f64(),
-            e.cfg.quality
-        );
-        return Ok(());
+        Some(EvalCommand::TrainEvaluator {
+            data,
+            out,
+            steps,
+            text_model,
+        }) => return train_evaluator(data, out, *steps, text_model.as_deref()),
+        None => {}
     }
-    let start = Instant::now();
+    let systems = args
+        .systems
+        .iter()
+        .map(|s| SystemKind::of_key(s.trim()).map_err(|e| anyhow::anyhow!("--systems: {e}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut ablations = Vec::new();
+    for a in &args.ablation {
+        let Some((name, dir)) = a.split_once('=') else {
+            bail!("--ablation {a:?}: expected NAME=DIR");
+        };
+        ablations.push(Ablation::load(name, Path::new(dir))?);
+    }
     let dataset = store::read(&args.data).with_context(|| {
         format!(
             "dataset {} (build it with `omg data build`)",
@@ -260,138 +230,23 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             args.evaluator.display()
         )
     })?;
-    for s in &args.systems {
-        if !["real", "retrieval", "human-source"].contains(&s.as_str())
-            && !MODELS.iter().any(|m| m.0 == s)
-        {
-            bail!(
-                "--systems: unknown system {s:?} (expected real, retrieval, human-source, full, \
-                 full-raw, text-only)"
-            );
-        }
-    }
-    let registry = omg::species::builtin()?;
-    let dog = omg::species::find("dog")?;
-    let dog_skeleton = dog.skeleton()?;
     let model = TextEncoder::load(&encoder::locate(args.text_model.as_deref())?)?;
     let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
     let mut embed = |t: &[&str]| cached.embed(t);
-    let settings = Settings {
-        repetitions: if args.quick { 3 } else { 20 },
-        batch: 32,
-        diversity_pairs: 300,
-        mm_texts: if args.quick { 4 } else { 10 },
-        mm_seeds: if args.quick { 3 } else { 5 },
-        max_items: if args.quick { 64 } else { 100_000 },
-    };
-    let protocols = protocol::protocols(&dataset, &registry, settings.max_items, &mut embed)?;
-    let sources = Sources::new(&dataset, &mut embed)?;
     let main = Checkpoint::load(args.checkpoint.as_deref())?;
-    let mut ablations = Vec::new();
-    for a in &args.ablation {
-        let Some((name, dir)) = a.split_once('=') else {
-            bail!("--ablation {a:?}: expected NAME=DIR");
-        };
-        ablations.push((
-            name.to_string(),
-            Checkpoint::load(Some(dir.as_ref()))?,
-            trained_steps(dir.as_ref()),
-        ));
-    }
-    let mut systems: Vec<System> = Vec::new();
-    for s in &args.systems {
-        systems.push(match s.as_str() {
-            "real" => System::Real,
-            "retrieval" => System::Retrieval,
-            "human-source" => System::HumanSource(&main),
-            key => {
-                let &(_, name, text_only, clean_feet) =
-                    MODELS.iter().find(|m| m.0 == key).expect("checked above");
-                System::Model {
-                    key: key.into(),
-                    name: name.into(),
-                    checkpoint: &main,
-                    text_only,
-                    clean_feet,
-                }
-            }
-        });
-    }
-    for (key, ck, steps) in &ablations {
-        let mut name = ABLATIONS
-            .iter()
-            .find(|a| a.0 == key)
-            .map_or_else(|| key.clone(), |a| format!("{key}: {}", a.1));
-        if let Some(n) = steps {
-            name.push_str(&format!(", {n} steps"));
-        }
-        if ck.config.seed != main.config.seed {
-            name.push_str(&format!(", seed {}", ck.config.seed));
-        }
-        systems.push(System::Model {
-            key: key.clone(),
-            name,
-            checkpoint: ck,
-            // A model trained without human data has no human latent to translate.
-            text_only: ck.config.model.animal_only,
-            // As the main row: what `omg generate` gives by default.
-            clean_feet: true,
-        });
-    }
-    let mut missing = Vec::new();
-    for (name, _) in ABLATIONS {
-        if !ablations.iter().any(|(n, _, _)| n == name) {
-            missing.push((
-                name.to_string(),
-                format!(
-                    "no checkpoint given (train it with `omg train --config pipelines/train-{name}.toml --out runs/{name}`, then pass --ablation {name}=runs/{name})"
-                ),
-            ));
-        }
-    }
-    let mut tables = Vec::new();
-    for p in &protocols {
-        let mut rows = Vec::new();
-        for s in &systems {
-            if matches!(s, System::Real) && p.items.iter().all(|i| i.real.is_none()) {
-                continue;
-            }
-            let t = Instant::now();
-            let row =
-                protocol::evaluate(s, p, &sources, &evaluator, (&dog, &dog_skeleton), &settings)?;
-            eprintln!(
-                "{}: {} in {:.1} s",
-                p.name,
-                row.system,
-                t.elapsed().as_secs_f64()
-            );
-            rows.push(row);
-        }
-        tables.push((p.name.clone(), rows));
-    }
-    let report = Report {
-        omg_version: env!("CARGO_PKG_VERSION").into(),
-        // `omg` for argv[0], whatever path the binary ran from.
-        command: std::iter::once("omg".to_string())
-            .chain(std::env::args().skip(1))
-            .collect::<Vec<_>>()
-            .join(" "),
-        seconds: start.elapsed().as_secs_f64(),
-        checkpoint: format!("{} ({})", main.name, &main.sha256[..12]),
-        evaluator: serde_json::to_value(&evaluator.cfg)?,
-        settings,
-        items: protocols
-            .iter()
-            .map(|p| (p.name.clone(), p.items.len()))
-            .collect(),
-        protocols: tables,
-        missing,
+    let plan = Plan {
+        dataset: &dataset,
+        evaluator: &evaluator,
+        checkpoint: &main,
+        systems: &systems,
+        ablations: &ablations,
+        quick: args.quick,
+        command: command_line(),
     };
-    std::fs::create_dir_all(&args.out)?;
-    write_atomic(&args.out.join("eval.md"), report.markdown().as_bytes())?;
-    let mut json = serde_json::to_vec_pretty(&report)?;
-    json.push(b'\n');
-    write_atomic(&args.out.join("eval.json"), &json)?;
+    let report = run::evaluate(&plan, &mut embed, &mut |protocol, system, seconds| {
+        eprintln!("{protocol}: {system} in {seconds:.1} s");
+    })?;
+    report.write(&args.out)?;
     eprintln!(
         "wrote {} and eval.json in {:.0} s",
         args.out.join("eval.md").display(),

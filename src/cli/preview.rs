@@ -159,9 +159,9 @@ fn input(args: &PreviewArgs) -> anyhow::Result<(PathBuf, Option<String>)> {
                 ids.join(", ")
             )
         })?;
-    let file = ["bvh", "glb", "usda"]
+    let file = omg::io::Format::ALL
         .iter()
-        .find_map(|fmt| task.files.iter().find(|f| f.format == *fmt))
+        .find_map(|fmt| task.files.iter().find(|f| f.format.motion() == Some(*fmt)))
         .with_context(|| {
             format!(
                 "{}: task '{id}' wrote no .bvh, .glb or .usda file to preview",

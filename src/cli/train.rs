@@ -71,13 +71,20 @@ fn train_run(cfg: &TrainConfig, args: &TrainArgs) -> anyhow::Result<()> {
     let tty = std::io::stderr().is_terminal();
     let start = std::time::Instant::now();
     let mut report = |line: &train::LogLine, total: usize| {
-        let t = &line.terms;
-        let f = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
         let left = (total - line.step) as f64 / line.steps_per_s.max(1e-9);
+        let terms: Vec<String> = line
+            .terms
+            .named()
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.5}"))
+            .collect();
         let msg = format!(
-            "step {}/{} {:.2} steps/s eta {:.0} min | total {:.4} jrec h {:.4} a {:.4} trec h {:.4} a {:.4} clip h {:.3} a {:.3} cons {:.4} clip~ {:.3} ee {:.5} ee-pos {:.4} ground {:.4}",
-            line.step, total, line.steps_per_s, left / 60.0, f("total"), f("jrec_h"), f("jrec_a"), f("trec_h"), f("trec_a"),
-            f("clip_h"), f("clip_a"), f("cons"), f("clip_swap"), f("ee"), f("ee_pos"), f("ground"),
+            "step {}/{} {:.2} steps/s eta {:.0} min | {}",
+            line.step,
+            total,
+            line.steps_per_s,
+            left / 60.0,
+            terms.join(" ")
         );
         if tty {
             eprint!("\r{msg}");

@@ -2,7 +2,6 @@
 //! statistics → a [`Dataset`]. Clips are processed in parallel and collected in source order, so
 //! the result does not depend on the thread count.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -19,8 +18,10 @@ use super::detect::{self, Action};
 use super::features::Stats;
 use super::rig;
 use super::source::{self, SourceClip};
-use super::split::{fnv1a, test_split};
-use super::store::{ClipEntry, Dataset, Domain, DomainIndex, Index, WindowEntry, VERSION};
+use super::split::{fnv1a, test_split, Split};
+use super::store::{
+    ClipEntry, Dataset, Domain, DomainIndex, DomainKind, Index, PerDomain, WindowEntry, VERSION,
+};
 
 /// Which captioner a domain uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -218,7 +219,7 @@ fn build_domain(
                 .into_owned(),
             label: s.label.clone(),
             style: s.style.clone(),
-            split: if is_test { "test" } else { "train" }.into(),
+            split: if is_test { Split::Test } else { Split::Train },
             offset,
             frames,
         });
@@ -259,21 +260,29 @@ pub fn build(
 ) -> Result<Built> {
     let mut warnings = Vec::new();
     let mut too_short = Vec::new();
-    let mut index_domains = BTreeMap::new();
-    let mut domains = BTreeMap::new();
-    for (name, src) in [("animal", animal), ("human", human)] {
-        let (i, d) = build_domain(name, src, skip_bad, &mut warnings, &mut too_short, progress)?;
-        index_domains.insert(name.to_string(), i);
-        domains.insert(name.to_string(), d);
-    }
+    let mut one = |kind: DomainKind, src| {
+        build_domain(
+            kind.name(),
+            src,
+            skip_bad,
+            &mut warnings,
+            &mut too_short,
+            progress,
+        )
+    };
+    let (animal_index, animal) = one(DomainKind::Animal, animal)?;
+    let (human_index, human) = one(DomainKind::Human, human)?;
     Ok(Built {
         dataset: Dataset {
             index: Index {
                 version: VERSION,
                 fps: FPS,
-                domains: index_domains,
+                domains: PerDomain {
+                    animal: animal_index,
+                    human: human_index,
+                },
             },
-            domains,
+            domains: PerDomain { animal, human },
         },
         warnings,
         too_short,

@@ -273,8 +273,35 @@ pub fn detect(skeleton: &Skeleton, clip: &Clip) -> Vec<Action> {
         .map(|f| posture(m.hip[f], m.neck[f], m.front[f], hip0, neck0))
         .collect();
     let postures = smooth(&postures, 4);
-    // Locomotion class of upright frames, from speed smoothed over ±0.25 s.
-    let gait: Vec<Option<Action>> = (0..n)
+    let gait = smooth(&gaits(&m, &postures, scale), 4);
+    let mut timeline = posture_timeline(&postures, &gait);
+    timeline.extend(travel(&m, &gait));
+    let turn = m.heading[n - 1] - m.heading[0];
+    if turn.to_degrees() > 45.0 {
+        timeline.push((0, Action::TurnLeft));
+    } else if turn.to_degrees() < -45.0 {
+        timeline.push((0, Action::TurnRight));
+    }
+    timeline.extend(jump(&m, scale));
+    timeline.extend(shake(&m, scale));
+    timeline.sort_by_key(|&(start, a)| (start, a));
+    let mut out = Vec::new();
+    for (_, a) in timeline {
+        if !out.contains(&a) {
+            out.push(a);
+        }
+    }
+    out
+}
+
+/// Shortest posture or gait segment that counts, frames.
+const MIN_SEGMENT: usize = 8;
+
+/// The locomotion class of each upright frame (`None` for the others), from the speed
+/// smoothed over ±0.25 s; `scale` is the body's size relative to a 0.45 m hip.
+fn gaits(m: &Frames, postures: &[Posture], scale: f64) -> Vec<Option<Action>> {
+    let n = postures.len();
+    (0..n)
         .map(|f| {
             if postures[f] != Posture::Upright {
                 return None;
@@ -292,19 +319,22 @@ pub fn detect(skeleton: &Skeleton, clip: &Clip) -> Vec<Action> {
                 Action::Run
             })
         })
-        .collect();
-    let gait = smooth(&gait, 4);
-    let mut timeline: Vec<(usize, Action)> = Vec::new();
-    let min_len = 8;
-    let segments = runs(&postures);
+        .collect()
+}
+
+/// (start frame, action) of every long enough posture segment, the transitions between them
+/// (sit down, stand up, lie down) and the gaits within upright ones.
+fn posture_timeline(postures: &[Posture], gait: &[Option<Action>]) -> Vec<(usize, Action)> {
+    let mut timeline = Vec::new();
+    let segments = runs(postures);
     for (k, &(p, start, len)) in segments.iter().enumerate() {
-        if len < min_len {
+        if len < MIN_SEGMENT {
             continue;
         }
         let prev = segments[..k]
             .iter()
             .rev()
-            .find(|s| s.2 >= min_len)
+            .find(|s| s.2 >= MIN_SEGMENT)
             .map(|s| s.0);
         let transition = match (prev, p) {
             (Some(Posture::Upright), Posture::Sitting) => Some(Action::SitDown),
@@ -322,54 +352,61 @@ pub fn detect(skeleton: &Skeleton, clip: &Clip) -> Vec<Action> {
             Posture::Rearing => timeline.push((start, Action::Rear)),
             Posture::Upright => {
                 for (g, gs, gl) in runs(&gait[start..start + len]) {
-                    if let (Some(g), true) = (g, gl >= min_len) {
+                    if let (Some(g), true) = (g, gl >= MIN_SEGMENT) {
                         timeline.push((start + gs, g));
                     }
                 }
             }
         }
     }
-    // Direction of travel relative to the body, over the moving upright frames.
-    let moving: Vec<usize> = (0..n)
+    timeline
+}
+
+/// Backward or sideways travel: the direction of travel relative to the body over the moving
+/// upright frames, when most of them go that way.
+fn travel(m: &Frames, gait: &[Option<Action>]) -> Option<(usize, Action)> {
+    let moving: Vec<usize> = (0..gait.len())
         .filter(|&f| matches!(gait[f], Some(Action::Walk | Action::Trot | Action::Run)))
         .collect();
-    if moving.len() >= min_len {
-        let (mut fwd, mut back, mut side) = (0, 0, 0);
-        for &f in &moving {
-            let h = m.heading[f];
-            let forward = DVec3::new(h.sin(), 0.0, h.cos());
-            let v = m.speed[f];
-            let along = v.dot(forward) / v.length().max(1e-9);
-            if along > 0.7 {
-                fwd += 1;
-            } else if along < -0.7 {
-                back += 1;
-            } else {
-                side += 1;
-            }
-        }
-        if back > fwd && back > side {
-            timeline.push((moving[0], Action::Backward));
-        } else if side > fwd && side > back {
-            timeline.push((moving[0], Action::Sideways));
+    if moving.len() < MIN_SEGMENT {
+        return None;
+    }
+    let (mut fwd, mut back, mut side) = (0, 0, 0);
+    for &f in &moving {
+        let h = m.heading[f];
+        let forward = DVec3::new(h.sin(), 0.0, h.cos());
+        let v = m.speed[f];
+        let along = v.dot(forward) / v.length().max(1e-9);
+        if along > 0.7 {
+            fwd += 1;
+        } else if along < -0.7 {
+            back += 1;
+        } else {
+            side += 1;
         }
     }
-    let turn = m.heading[n - 1] - m.heading[0];
-    if turn.to_degrees() > 45.0 {
-        timeline.push((0, Action::TurnLeft));
-    } else if turn.to_degrees() < -45.0 {
-        timeline.push((0, Action::TurnRight));
+    if back > fwd && back > side {
+        Some((moving[0], Action::Backward))
+    } else if side > fwd && side > back {
+        Some((moving[0], Action::Sideways))
+    } else {
+        None
     }
-    // Jumps: at least 3 airborne frames in a row, not part of a fast run.
-    for (air, start, len) in runs(&m.airborne) {
+}
+
+/// The first jump: at least 3 airborne frames in a row, not part of a fast run.
+fn jump(m: &Frames, scale: f64) -> Option<(usize, Action)> {
+    runs(&m.airborne).into_iter().find_map(|(air, start, len)| {
         let fast = m.speed[start].length() / scale > 2.5;
-        if air && len >= 3 && !fast {
-            timeline.push((start, Action::Jump));
-            break;
-        }
-    }
-    // Shaking: within 1 s, the shoulder roll swings by more than 65° and turns back 8 times.
-    for s in (0..n.saturating_sub(21)).step_by(5) {
+        (air && len >= 3 && !fast).then_some((start, Action::Jump))
+    })
+}
+
+/// The first shake: within 1 s, the shoulder roll swings by more than 65° and turns back 8
+/// times while the body is nearly still.
+fn shake(m: &Frames, scale: f64) -> Option<(usize, Action)> {
+    let n = m.roll.len();
+    (0..n.saturating_sub(21)).step_by(5).find_map(|s| {
         let w = &m.roll[s..s + 21];
         let amp =
             w.iter().copied().fold(f64::MIN, f64::max) - w.iter().copied().fold(f64::MAX, f64::min);
@@ -379,17 +416,6 @@ pub fn detect(skeleton: &Skeleton, clip: &Clip) -> Vec<Action> {
             .filter(|p| p[0].signum() != p[1].signum())
             .count();
         let slow = m.speed[s + 10].length() / scale < 0.6;
-        if amp > 65.0 && flips >= 8 && slow {
-            timeline.push((s, Action::Shake));
-            break;
-        }
-    }
-    timeline.sort_by_key(|&(start, a)| (start, a));
-    let mut out = Vec::new();
-    for (_, a) in timeline {
-        if !out.contains(&a) {
-            out.push(a);
-        }
-    }
-    out
+        (amp > 65.0 && flips >= 8 && slow).then_some((s, Action::Shake))
+    })
 }

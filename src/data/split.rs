@@ -5,6 +5,35 @@
 //! clip names always give the same split, whatever order the files are read in.
 
 use std::collections::BTreeMap;
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+/// Which split a clip belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    /// Trained on.
+    Train,
+    /// Held out for evaluation.
+    Test,
+}
+
+impl Split {
+    /// `"train"` or `"test"`, as in `index.json` and report keys.
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Test => "test",
+        }
+    }
+}
+
+impl fmt::Display for Split {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// Fraction of clips per label held out for testing.
 pub const TEST_FRACTION: f64 = 0.15;

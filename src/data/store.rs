@@ -3,7 +3,7 @@
 //! `[frames, 3]`; `{domain}.mean` / `{domain}.std` f32 `[joints + 1, 6]`) and the skeleton files
 //! under `skeletons/`. Writing is deterministic: the same dataset gives the same bytes.
 
-use std::collections::BTreeMap;
+use std::fmt;
 use std::path::Path;
 
 use glam::{DQuat, DVec3};
@@ -15,6 +15,72 @@ use crate::motion::skeleton_file::{self, SkeletonFile};
 use crate::motion::{Clip, Skeleton};
 
 use super::canonical::{self, FPS};
+use super::split::Split;
+
+/// The two motion domains of a dataset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DomainKind {
+    /// The animal captures (the species the model learns to animate).
+    Animal,
+    /// The human captures (the source of motion knowledge).
+    Human,
+}
+
+impl DomainKind {
+    /// Both, in storage order.
+    pub const ALL: [DomainKind; 2] = [DomainKind::Animal, DomainKind::Human];
+
+    /// `"animal"` or `"human"`: the name in files, window ids and tensor names.
+    pub fn name(self) -> &'static str {
+        match self {
+            DomainKind::Animal => "animal",
+            DomainKind::Human => "human",
+        }
+    }
+
+    /// The domain called `name`, if any.
+    pub fn of_name(name: &str) -> Option<DomainKind> {
+        DomainKind::ALL.into_iter().find(|d| d.name() == name)
+    }
+}
+
+impl fmt::Display for DomainKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One value per domain, serialised as `{"animal": …, "human": …}` (both required on read).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerDomain<T> {
+    /// The animal domain's.
+    pub animal: T,
+    /// The human domain's.
+    pub human: T,
+}
+
+impl<T> PerDomain<T> {
+    /// Both values with their domain, in storage order.
+    pub fn iter(&self) -> impl Iterator<Item = (DomainKind, &T)> {
+        [
+            (DomainKind::Animal, &self.animal),
+            (DomainKind::Human, &self.human),
+        ]
+        .into_iter()
+    }
+}
+
+impl<T> std::ops::Index<DomainKind> for PerDomain<T> {
+    type Output = T;
+    fn index(&self, kind: DomainKind) -> &T {
+        match kind {
+            DomainKind::Animal => &self.animal,
+            DomainKind::Human => &self.human,
+        }
+    }
+}
 
 /// Version of the on-disk layout.
 pub const VERSION: u32 = 1;
@@ -31,8 +97,8 @@ pub struct ClipEntry {
     /// Style label, for human clips.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub style: Option<String>,
-    /// `"train"` or `"test"`.
-    pub split: String,
+    /// Which split the clip (and every window of it) belongs to.
+    pub split: Split,
     /// First frame of the clip in the domain's frame arrays.
     pub offset: usize,
     /// Number of frames (at 20 fps).
@@ -76,8 +142,8 @@ pub struct Index {
     pub version: u32,
     /// Frame rate of every clip.
     pub fps: f64,
-    /// `"animal"` and `"human"`.
-    pub domains: BTreeMap<String, DomainIndex>,
+    /// Both domains.
+    pub domains: PerDomain<DomainIndex>,
 }
 
 /// One domain in memory: its skeleton, canonical clips and feature statistics.
@@ -98,33 +164,25 @@ pub struct Domain {
 pub struct Dataset {
     /// Clips, windows, captions and splits.
     pub index: Index,
-    /// Motion per domain, keyed like `index.domains`.
-    pub domains: BTreeMap<String, Domain>,
+    /// Motion per domain.
+    pub domains: PerDomain<Domain>,
 }
 
 impl Dataset {
-    /// The index and the motion of domain `name` (`animal`, `human`), or an error saying the
-    /// dataset lacks it.
-    pub fn domain(&self, name: &str) -> Result<(&DomainIndex, &Domain)> {
-        match (self.index.domains.get(name), self.domains.get(name)) {
-            (Some(index), Some(domain)) => Ok((index, domain)),
-            _ => Err(Error::Argument(format!(
-                "the dataset has no '{name}' domain (rebuild it with `omg data build`)"
-            ))),
-        }
+    /// The index and the motion of domain `kind`.
+    pub fn domain(&self, kind: DomainKind) -> (&DomainIndex, &Domain) {
+        (&self.index.domains[kind], &self.domains[kind])
     }
 
     /// The window with `id`, as a re-centred clip of its own, with its skeleton and entry.
     pub fn window(&self, id: &str) -> Result<(&Skeleton, Clip, &WindowEntry)> {
         let domain_name = id.split('/').next().unwrap_or_default();
-        let (Some(index), Some(domain)) = (
-            self.index.domains.get(domain_name),
-            self.domains.get(domain_name),
-        ) else {
+        let Some(kind) = DomainKind::of_name(domain_name) else {
             return Err(Error::Argument(format!(
                 "window '{id}': unknown domain '{domain_name}' (expected animal/... or human/...)"
             )));
         };
+        let (index, domain) = self.domain(kind);
         let entry = index.windows.iter().find(|w| w.id == id).ok_or_else(|| {
             let example = index.windows.first().map_or("", |w| w.id.as_str());
             Error::Argument(format!(
@@ -144,7 +202,7 @@ fn f32_bytes(values: impl Iterator<Item = f64>) -> Vec<u8> {
 /// Writes `dataset` into `dir` (created if missing), each file atomically.
 pub fn write(dataset: &Dataset, dir: &Path) -> Result<()> {
     let mut tensors: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
-    for (name, domain) in &dataset.domains {
+    for (name, domain) in dataset.domains.iter() {
         let n = domain.skeleton.skeleton.len();
         let frames: usize = domain.clips.iter().map(Clip::frames).sum();
         let rot = f32_bytes(
@@ -232,8 +290,7 @@ pub fn read(dir: &Path) -> Result<Dataset> {
     let bytes = std::fs::read(&st_path).map_err(|e| Error::io(&st_path, e))?;
     let st = safetensors::SafeTensors::deserialize(&bytes)
         .map_err(|e| Error::invalid(&st_path, e.to_string()))?;
-    let mut domains = BTreeMap::new();
-    for (name, di) in &index.domains {
+    let read_domain = |name: DomainKind, di: &DomainIndex| -> Result<Domain> {
         let skel_path = dir.join("skeletons").join(format!("{name}.toml"));
         let skeleton = skeleton_file::load(&skel_path)?;
         let n = skeleton.skeleton.len();
@@ -270,15 +327,16 @@ pub fn read(dir: &Path) -> Result<Dataset> {
                 .collect();
             clips.push(Clip::new(index.fps, n, roots, rotations)?);
         }
-        domains.insert(
-            name.clone(),
-            Domain {
-                skeleton,
-                clips,
-                mean,
-                std,
-            },
-        );
-    }
+        Ok(Domain {
+            skeleton,
+            clips,
+            mean,
+            std,
+        })
+    };
+    let domains = PerDomain {
+        animal: read_domain(DomainKind::Animal, &index.domains.animal)?,
+        human: read_domain(DomainKind::Human, &index.domains.human)?,
+    };
     Ok(Dataset { index, domains })
 }

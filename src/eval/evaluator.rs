@@ -77,6 +77,8 @@ pub struct Evaluator {
     tf: Transformer,
     motion_out: Linear,
     text_out: Linear,
+    /// The device of its variables (the `VarBuilder`'s).
+    device: Device,
 }
 
 /// One training or evaluation sample: motion features and a text embedding.
@@ -96,9 +98,10 @@ impl Evaluator {
     /// A freshly initialised evaluator.
     pub fn new(cfg: EvaluatorConfig) -> Result<Evaluator> {
         let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &crate::model::device());
         let w = cfg.width;
         let e = Evaluator {
+            device: vb.device().clone(),
             input: linear(DIM, w, vb.pp("input")).map_err(ce)?,
             tf: Transformer::new(w, cfg.heads, cfg.layers, vb.pp("tf")).map_err(ce)?,
             motion_out: linear(w, EMBED, vb.pp("motion_out")).map_err(ce)?,
@@ -117,7 +120,7 @@ impl Evaluator {
     }
 
     fn motion_tensor(&self, motions: &[&[[f32; DIM]]]) -> candle_core::Result<Tensor> {
-        let dev = Device::Cpu;
+        let dev = &self.device;
         let t = motions
             .iter()
             .map(|m| m.len().min(MAX_FRAMES))
@@ -133,8 +136,8 @@ impl Evaluator {
                 mask[i * t + f] = 1.0;
             }
         }
-        let x = Tensor::from_vec(x, (b, t, DIM), &dev)?;
-        let mask = Tensor::from_vec(mask, (b, t), &dev)?;
+        let x = Tensor::from_vec(x, (b, t, DIM), dev)?;
+        let mask = Tensor::from_vec(mask, (b, t), dev)?;
         let h = self.input.forward(&x)?;
         let h = self.tf.forward(&h, &AttentionMask::padding(&mask))?;
         let m = mask.unsqueeze(2)?;
@@ -155,7 +158,7 @@ impl Evaluator {
         let x = Tensor::from_vec(
             flat,
             (texts.len(), crate::model::network::TEXT_DIM),
-            &Device::Cpu,
+            &self.device,
         )?;
         unit(&self.text_out.forward(&x)?)
     }
@@ -198,7 +201,7 @@ impl Evaluator {
                 let m = self.motion_tensor(&motions)?;
                 let t = self.text_tensor(&texts)?;
                 let logits = (m.matmul(&t.t()?)? / self.cfg.temperature)?;
-                let labels = Tensor::arange(0u32, n as u32, &Device::Cpu)?;
+                let labels = Tensor::arange(0u32, n as u32, &self.device)?;
                 let a = candle_nn::loss::cross_entropy(&logits, &labels)?;
                 let b = candle_nn::loss::cross_entropy(&logits.t()?.contiguous()?, &labels)?;
                 (a + b)? / 2.0
@@ -238,7 +241,7 @@ impl Evaluator {
             .map_err(|e| Error::invalid(&json, format!("bad evaluator settings: {e}")))?;
         let e = Evaluator::new(cfg)?;
         let path = dir.join("evaluator.safetensors");
-        let weights = candle_core::safetensors::load(&path, &Device::Cpu)
+        let weights = candle_core::safetensors::load(&path, &e.device)
             .map_err(|err| Error::invalid(&path, err.to_string()))?;
         set_weights(&e.varmap, &weights, &path)?;
         Ok(e)

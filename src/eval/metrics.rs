@@ -1,7 +1,125 @@
 //! The text-to-motion metrics of Guo et al. 2022 (as the paper reports them), on evaluator
 //! embeddings: R-precision, FID, MM-Dist, Diversity, MModality; and means with 95 % intervals.
 
+use serde::Serialize;
+
 use crate::rng::Rng;
+
+/// A column of the evaluation tables. The variants are declared in the byte order of their
+/// names, so a `BTreeMap<Metric, _>` lists them in the order reports have always had.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+pub enum Metric {
+    /// Mean distance of random pairs of motions (closer to real motion's is better).
+    #[serde(rename = "Diversity")]
+    Diversity,
+    /// Fréchet distance to real animal motion.
+    #[serde(rename = "FID")]
+    Fid,
+    /// Mean distance of a motion to its prompt.
+    #[serde(rename = "MM-Dist")]
+    MmDist,
+    /// Mean distance among one prompt's generations under different seeds.
+    #[serde(rename = "MModality")]
+    MModality,
+    /// R-precision top 1.
+    #[serde(rename = "R@1")]
+    R1,
+    /// R-precision top 2.
+    #[serde(rename = "R@2")]
+    R2,
+    /// R-precision top 3.
+    #[serde(rename = "R@3")]
+    R3,
+    /// Largest relative change of a bone's length.
+    #[serde(rename = "bone error")]
+    BoneError,
+    /// Mean jerk, body heights per s³.
+    #[serde(rename = "jitter")]
+    Jitter,
+    /// Mean depth of the lowest paw under the floor, cm.
+    #[serde(rename = "penetration cm")]
+    PenetrationCm,
+    /// Horizontal speed of paws in contact, body heights per second.
+    #[serde(rename = "skate")]
+    Skate,
+    /// Prompts that fell back to the text-only rollout, percent.
+    #[serde(rename = "text-only %")]
+    TextOnlyPercent,
+}
+
+/// Which way a metric is better.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Better {
+    /// Higher values are better.
+    Higher,
+    /// Lower values are better.
+    Lower,
+    /// Closer to real motion's value is better.
+    CloserToReal,
+    /// A diagnostic, neither.
+    Neither,
+}
+
+impl Metric {
+    /// The table columns, in the order the reports show them.
+    pub const COLUMNS: [Metric; 12] = [
+        Metric::R1,
+        Metric::R2,
+        Metric::R3,
+        Metric::Fid,
+        Metric::MmDist,
+        Metric::Diversity,
+        Metric::MModality,
+        Metric::Skate,
+        Metric::PenetrationCm,
+        Metric::Jitter,
+        Metric::BoneError,
+        Metric::TextOnlyPercent,
+    ];
+
+    /// The name in reports and JSON (`"R@3"`, `"MM-Dist"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Diversity => "Diversity",
+            Metric::Fid => "FID",
+            Metric::MmDist => "MM-Dist",
+            Metric::MModality => "MModality",
+            Metric::R1 => "R@1",
+            Metric::R2 => "R@2",
+            Metric::R3 => "R@3",
+            Metric::BoneError => "bone error",
+            Metric::Jitter => "jitter",
+            Metric::PenetrationCm => "penetration cm",
+            Metric::Skate => "skate",
+            Metric::TextOnlyPercent => "text-only %",
+        }
+    }
+
+    /// Which way it is better.
+    pub fn better(self) -> Better {
+        match self {
+            Metric::R1 | Metric::R2 | Metric::R3 | Metric::MModality => Better::Higher,
+            Metric::Fid
+            | Metric::MmDist
+            | Metric::Skate
+            | Metric::PenetrationCm
+            | Metric::Jitter
+            | Metric::BoneError => Better::Lower,
+            Metric::Diversity => Better::CloserToReal,
+            Metric::TextOnlyPercent => Better::Neither,
+        }
+    }
+
+    /// The arrow of a table heading: ↑, ↓, → (towards real motion) or nothing.
+    pub fn arrow(self) -> &'static str {
+        match self.better() {
+            Better::Higher => "↑",
+            Better::Lower => "↓",
+            Better::CloserToReal => "→",
+            Better::Neither => "",
+        }
+    }
+}
 
 /// Euclidean distance.
 pub fn distance(a: &[f32], b: &[f32]) -> f64 {
@@ -209,6 +327,18 @@ pub fn mean_ci(values: &[f64]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn metrics_sort_as_their_names() {
+        let mut by_name = Metric::COLUMNS;
+        by_name.sort_by_key(|m| m.name());
+        let mut by_variant = Metric::COLUMNS;
+        by_variant.sort();
+        assert_eq!(by_name, by_variant);
+        for m in Metric::COLUMNS {
+            assert_eq!(serde_json::to_value(m).unwrap(), m.name());
+        }
+    }
 
     #[test]
     fn fid_is_zero_for_equal_sets_and_grows_with_a_shift() {

@@ -6,6 +6,7 @@
 //! - [`protocol`]: in- and out-of-distribution protocols and the systems compared.
 //! - [`sources`]: the motion the baselines and the human-source diagnostic draw on.
 //! - [`report`]: the Markdown and JSON reports.
+//! - [`run`]: whole evaluations and the semantic suite, start to end, as `omg eval` runs them.
 //! - [`semantics`]: the semantic suite, kinematic checks that the motion does what the prompt says.
 
 pub mod evaluator;
@@ -13,10 +14,12 @@ pub mod features;
 pub mod metrics;
 pub mod protocol;
 pub mod report;
+pub mod run;
 pub mod semantics;
 pub mod sources;
 
-use crate::data::store::Dataset;
+use crate::data::split::Split;
+use crate::data::store::{Dataset, DomainKind};
 use crate::error::ce;
 use crate::error::Result;
 
@@ -27,9 +30,13 @@ pub type Embed<'a> = dyn FnMut(&[&str]) -> Result<Vec<Vec<f32>>> + 'a;
 use features::motion_features;
 
 /// The samples of `split` (both domains): features and caption embeddings.
-pub fn samples(dataset: &Dataset, split: &str, embed: &mut Embed) -> Result<Vec<(String, Sample)>> {
+pub fn samples(
+    dataset: &Dataset,
+    split: Split,
+    embed: &mut Embed,
+) -> Result<Vec<(DomainKind, Sample)>> {
     let mut out = Vec::new();
-    for domain in dataset.index.domains.keys() {
+    for domain in DomainKind::ALL {
         let skel = &dataset.domains[domain].skeleton.skeleton;
         let windows = sources::windows(dataset, domain, &[split])?;
         let mut texts = Vec::new();
@@ -42,7 +49,7 @@ pub fn samples(dataset: &Dataset, split: &str, embed: &mut Embed) -> Result<Vec<
         let mut at = 0;
         for (motion, n) in motions {
             out.push((
-                domain.clone(),
+                domain,
                 Sample {
                     motion,
                     texts: vectors[at..at + n].to_vec(),
@@ -58,14 +65,14 @@ pub fn samples(dataset: &Dataset, split: &str, embed: &mut Embed) -> Result<Vec<
 /// `samples`: each sample's first caption ranks all motions of its domain.
 pub fn retrieval_quality(
     evaluator: &Evaluator,
-    samples: &[(String, Sample)],
+    samples: &[(DomainKind, Sample)],
 ) -> Result<serde_json::Value> {
     let mut out = serde_json::Map::new();
-    let domains: std::collections::BTreeSet<&String> = samples.iter().map(|s| &s.0).collect();
+    let domains: std::collections::BTreeSet<DomainKind> = samples.iter().map(|s| s.0).collect();
     for domain in domains {
         let mine: Vec<&Sample> = samples
             .iter()
-            .filter(|s| &s.0 == domain)
+            .filter(|s| s.0 == domain)
             .map(|s| &s.1)
             .collect();
         let motions: Vec<&[[f32; features::DIM]]> =
@@ -85,7 +92,7 @@ pub fn retrieval_quality(
         }
         let n = mine.len().max(1) as f64;
         out.insert(
-            domain.clone(),
+            domain.name().to_string(),
             serde_json::json!({
                 "motions": mine.len(),
                 "top1": top1 as f64 / n,
@@ -104,8 +111,8 @@ pub fn train_evaluator(
     embed: &mut Embed,
     report: impl FnMut(usize, f32),
 ) -> Result<Evaluator> {
-    let train = samples(dataset, "train", embed)?;
-    let test = samples(dataset, "test", embed)?;
+    let train = samples(dataset, Split::Train, embed)?;
+    let test = samples(dataset, Split::Test, embed)?;
     let mut e = Evaluator::new(cfg)?;
     let plain: Vec<Sample> = train.into_iter().map(|s| s.1).collect();
     e.train(&plain, report)?;

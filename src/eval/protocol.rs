@@ -14,7 +14,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::data::canonical;
-use crate::data::store::Dataset;
+use crate::data::split::Split;
+use crate::data::store::{Dataset, DomainKind};
 use crate::error::ce;
 use crate::error::Result;
 use crate::generate::checkpoint::Checkpoint;
@@ -27,7 +28,7 @@ use crate::text::prompt;
 
 use super::evaluator::Evaluator;
 use super::features::{motion_features, physical, Physical};
-use super::metrics;
+use super::metrics::{self, Metric};
 use super::sources::{windows, Sources};
 use super::Embed;
 
@@ -122,8 +123,8 @@ pub struct Row {
     pub key: String,
     /// The system's name.
     pub system: String,
-    /// Metric name → value.
-    pub metrics: BTreeMap<String, Stat>,
+    /// Metric → value.
+    pub metrics: BTreeMap<Metric, Stat>,
 }
 
 /// Settings of an evaluation.
@@ -150,9 +151,9 @@ pub fn protocols(
     max_items: usize,
     embed: &mut Embed,
 ) -> Result<Vec<Protocol>> {
-    let skel = &dataset.domains["animal"].skeleton.skeleton;
-    let test = windows(dataset, "animal", &["test"])?;
-    let all = windows(dataset, "animal", &["train", "test"])?;
+    let skel = &dataset.domains.animal.skeleton.skeleton;
+    let test = windows(dataset, DomainKind::Animal, &[Split::Test])?;
+    let all = windows(dataset, DomainKind::Animal, &[Split::Train, Split::Test])?;
     let feats = |w: &[(Clip, Vec<String>)]| -> Result<(Vec<_>, Vec<Physical>)> {
         let f = w
             .iter()
@@ -179,7 +180,7 @@ pub fn protocols(
     ));
     let (real, real_physical) = feats(&all)?;
     let mut items = Vec::new();
-    for (clip, caps) in windows(dataset, "human", &["test"])? {
+    for (clip, caps) in windows(dataset, DomainKind::Human, &[Split::Test])? {
         for c in caps {
             let swapped = prompt::to_animal(&c, "dog", registry);
             texts.push(swapped.clone());
@@ -348,7 +349,7 @@ pub fn evaluate(
             .collect()
     };
     let all: Vec<&Item> = protocol.items.iter().collect();
-    let mut per: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    let mut per: BTreeMap<Metric, Vec<f64>> = BTreeMap::new();
     for rep in 0..settings.repetitions {
         let seed = rep as u64;
         let sampled = sample(&all, seed)?;
@@ -358,55 +359,31 @@ pub fn evaluate(
         let emb: Vec<Vec<f32>> = evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?;
         let mut rng = Rng(0x5eed ^ seed);
         let r = metrics::r_precision(&emb, &text_emb, settings.batch, &mut rng);
-        let mut put = |k: &'static str, v: f64| per.entry(k).or_default().push(v);
-        put("R@1", r[0]);
-        put("R@2", r[1]);
-        put("R@3", r[2]);
+        let mut put = |k: Metric, v: f64| per.entry(k).or_default().push(v);
+        put(Metric::R1, r[0]);
+        put(Metric::R2, r[1]);
+        put(Metric::R3, r[2]);
         if !human {
-            put("FID", metrics::fid(&emb, &reference));
+            put(Metric::Fid, metrics::fid(&emb, &reference));
         }
-        put("MM-Dist", metrics::mm_dist(&emb, &text_emb));
+        put(Metric::MmDist, metrics::mm_dist(&emb, &text_emb));
         put(
-            "Diversity",
+            Metric::Diversity,
             metrics::diversity(&emb, settings.diversity_pairs, &mut rng),
         );
         let n = phys.len().max(1) as f64;
         if !human {
-            put("skate", phys.iter().map(|p| p.skate).sum::<f64>() / n);
-            put(
-                "penetration cm",
-                phys.iter().map(|p| p.penetration_cm).sum::<f64>() / n,
-            );
-            put("jitter", phys.iter().map(|p| p.jitter).sum::<f64>() / n);
-            put(
-                "bone error",
-                phys.iter().map(|p| p.bone_error).fold(0.0, f64::max),
-            );
+            for (k, v) in physical_means(&phys) {
+                put(k, v);
+            }
         }
         if library {
             let fell_back = sampled.iter().filter(|s| s.fell_back).count();
-            put("text-only %", 100.0 * fell_back as f64 / n);
+            put(Metric::TextOnlyPercent, 100.0 * fell_back as f64 / n);
         }
         if seeded {
-            let step = (protocol.items.len() / settings.mm_texts.max(1)).max(1);
-            let texts: Vec<&Item> = all
-                .iter()
-                .copied()
-                .step_by(step)
-                .take(settings.mm_texts)
-                .collect();
-            // Seed-major, so one parallel pass per seed.
-            let mut per_seed = Vec::with_capacity(settings.mm_seeds);
-            for s in 0..settings.mm_seeds {
-                per_seed.push(sample(&texts, (rep * settings.mm_seeds + s) as u64)?);
-            }
-            let mut groups = Vec::with_capacity(texts.len());
-            for t in 0..texts.len() {
-                let refs: Vec<&[[f32; super::features::DIM]]> =
-                    per_seed.iter().map(|g| g[t].features.as_slice()).collect();
-                groups.push(evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?);
-            }
-            put("MModality", metrics::multimodality(&groups));
+            let mm = multimodality(&all, rep, settings, evaluator, &sample)?;
+            put(Metric::MModality, mm);
         }
     }
     Ok(Row {
@@ -416,8 +393,56 @@ pub fn evaluate(
             .into_iter()
             .map(|(k, v)| {
                 let (mean, ci) = metrics::mean_ci(&v);
-                (k.to_string(), Stat { mean, ci })
+                (k, Stat { mean, ci })
             })
             .collect(),
     })
+}
+
+/// Skate, penetration and jitter averaged over `phys`, and the largest bone error.
+fn physical_means(phys: &[Physical]) -> [(Metric, f64); 4] {
+    let n = phys.len().max(1) as f64;
+    let mean = |f: fn(&Physical) -> f64| phys.iter().map(f).sum::<f64>() / n;
+    [
+        (Metric::Skate, mean(|p| p.skate)),
+        (Metric::PenetrationCm, mean(|p| p.penetration_cm)),
+        (Metric::Jitter, mean(|p| p.jitter)),
+        (
+            Metric::BoneError,
+            phys.iter().map(|p| p.bone_error).fold(0.0, f64::max),
+        ),
+    ]
+}
+
+/// Generates the given prompts with one seed.
+type Sampler<'a> = dyn Fn(&[&Item], u64) -> Result<Vec<Sampled>> + 'a;
+
+/// MModality of repetition `rep`: `settings.mm_texts` of the prompts `all`, each generated
+/// with `settings.mm_seeds` seeds by `sample`.
+fn multimodality(
+    all: &[&Item],
+    rep: usize,
+    settings: &Settings,
+    evaluator: &Evaluator,
+    sample: &Sampler,
+) -> Result<f64> {
+    let step = (all.len() / settings.mm_texts.max(1)).max(1);
+    let texts: Vec<&Item> = all
+        .iter()
+        .copied()
+        .step_by(step)
+        .take(settings.mm_texts)
+        .collect();
+    // Seed-major, so one parallel pass per seed.
+    let mut per_seed = Vec::with_capacity(settings.mm_seeds);
+    for s in 0..settings.mm_seeds {
+        per_seed.push(sample(&texts, (rep * settings.mm_seeds + s) as u64)?);
+    }
+    let mut groups = Vec::with_capacity(texts.len());
+    for t in 0..texts.len() {
+        let refs: Vec<&[[f32; super::features::DIM]]> =
+            per_seed.iter().map(|g| g[t].features.as_slice()).collect();
+        groups.push(evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?);
+    }
+    Ok(metrics::multimodality(&groups))
 }

@@ -5,31 +5,16 @@ use std::fmt::Write;
 
 use serde::Serialize;
 
+use super::metrics::{Better, Metric};
 use super::protocol::{Row, Settings};
-
-/// Columns of the tables, in order, and whether lower is better.
-const COLUMNS: [(&str, &str); 12] = [
-    ("R@1", "↑"),
-    ("R@2", "↑"),
-    ("R@3", "↑"),
-    ("FID", "↓"),
-    ("MM-Dist", "↓"),
-    ("Diversity", "→"),
-    ("MModality", "↑"),
-    ("skate", "↓"),
-    ("penetration cm", "↓"),
-    ("jitter", "↓"),
-    ("bone error", "↓"),
-    ("text-only %", ""),
-];
 
 /// The paper's Table 1 claims, checked on the out-of-distribution protocol: (metric, system
 /// expected better, system expected worse).
-const CLAIMS: [(&str, &str, &str); 4] = [
-    ("R@3", "full", "retrieval"),
-    ("MM-Dist", "full", "retrieval"),
-    ("R@3", "full", "animal-only"),
-    ("MM-Dist", "full", "animal-only"),
+const CLAIMS: [(Metric, &str, &str); 4] = [
+    (Metric::R3, "full", "retrieval"),
+    (Metric::MmDist, "full", "retrieval"),
+    (Metric::R3, "full", "animal-only"),
+    (Metric::MmDist, "full", "animal-only"),
 ];
 
 /// Systems that are not the full model or a retrained variant of it (an ablation, another
@@ -91,15 +76,16 @@ impl Report {
         for ((name, rows), (_, n)) in self.protocols.iter().zip(&self.items) {
             let _ = writeln!(s, "## {name} ({n} prompts)\n");
             let _ = write!(s, "| system |");
-            for (c, dir) in COLUMNS {
-                let _ = write!(s, " {} |", format!("{c} {dir}").trim_end());
+            for c in Metric::COLUMNS {
+                let heading = format!("{} {}", c.name(), c.arrow());
+                let _ = write!(s, " {} |", heading.trim_end());
             }
             let _ = writeln!(s);
-            let _ = writeln!(s, "|---|{}", "---:|".repeat(COLUMNS.len()));
+            let _ = writeln!(s, "|---|{}", "---:|".repeat(Metric::COLUMNS.len()));
             for r in rows {
                 let _ = write!(s, "| {} |", r.system);
-                for (c, _) in COLUMNS {
-                    match r.metrics.get(c) {
+                for c in Metric::COLUMNS {
+                    match r.metrics.get(&c) {
                         Some(m) => {
                             let _ = write!(s, " {:.3} ± {:.3} |", m.mean, m.ci);
                         }
@@ -193,8 +179,8 @@ impl Report {
         );
         for r in picked {
             let _ = write!(s, "| {} |", r.system);
-            for c in ["R@1", "MM-Dist", "Diversity"] {
-                if let Some(m) = r.metrics.get(c) {
+            for c in [Metric::R1, Metric::MmDist, Metric::Diversity] {
+                if let Some(m) = r.metrics.get(&c) {
                     let _ = write!(s, " {:.3} ± {:.3} |", m.mean, m.ci);
                 }
             }
@@ -208,17 +194,17 @@ impl Report {
         let Some(rows) = self.out_of_distribution() else {
             return;
         };
-        let stat = |key: &str, metric: &str| {
+        let stat = |key: &str, metric: Metric| {
             rows.iter()
                 .find(|r| r.key == key)
-                .and_then(|r| r.metrics.get(metric))
+                .and_then(|r| r.metrics.get(&metric))
         };
         let mut lines = Vec::new();
         for (metric, better, worse) in CLAIMS {
             let (Some(a), Some(b)) = (stat(better, metric), stat(worse, metric)) else {
                 continue;
             };
-            let lower = metric == "MM-Dist";
+            let lower = metric.better() == Better::Lower;
             let holds = if lower {
                 a.mean < b.mean
             } else {
@@ -232,8 +218,9 @@ impl Report {
                 (false, false) => "does not hold, within the confidence intervals",
             };
             lines.push(format!(
-                "- {better} {} {worse} on {metric} ({:.3} ± {:.3} vs {:.3} ± {:.3}): {verdict}",
+                "- {better} {} {worse} on {} ({:.3} ± {:.3} vs {:.3} ± {:.3}): {verdict}",
                 if lower { "below" } else { "above" },
+                metric.name(),
                 a.mean,
                 a.ci,
                 b.mean,
@@ -265,8 +252,13 @@ mod tests {
 
     fn row(key: &str, r3: (f64, f64), mm: (f64, f64)) -> Row {
         let mut metrics = std::collections::BTreeMap::new();
-        for (k, (mean, ci)) in [("R@1", r3), ("R@3", r3), ("MM-Dist", mm), ("Diversity", mm)] {
-            metrics.insert(k.to_string(), Stat { mean, ci });
+        for (k, (mean, ci)) in [
+            (Metric::R1, r3),
+            (Metric::R3, r3),
+            (Metric::MmDist, mm),
+            (Metric::Diversity, mm),
+        ] {
+            metrics.insert(k, Stat { mean, ci });
         }
         Row {
             key: key.into(),

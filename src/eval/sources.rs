@@ -4,7 +4,8 @@
 use std::collections::BTreeMap;
 
 use crate::data::canonical;
-use crate::data::store::Dataset;
+use crate::data::split::Split;
+use crate::data::store::{Dataset, DomainKind};
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
 use crate::generate::retrieval::Query;
@@ -16,14 +17,14 @@ use super::Embed;
 /// Windows of `domain` in `splits` as (canonical clip, captions).
 pub fn windows(
     dataset: &Dataset,
-    domain: &str,
-    splits: &[&str],
+    domain: DomainKind,
+    splits: &[Split],
 ) -> Result<Vec<(crate::motion::Clip, Vec<String>)>> {
     let index = &dataset.index.domains[domain];
     let d = &dataset.domains[domain];
     let mut out = Vec::new();
     for w in &index.windows {
-        if splits.contains(&index.clips[w.clip].split.as_str()) {
+        if splits.contains(&index.clips[w.clip].split) {
             let clip = canonical::window(&d.skeleton.skeleton, &d.clips[w.clip], w.start, w.len)?;
             out.push((clip, w.captions.clone()));
         }
@@ -47,8 +48,8 @@ pub struct Sources<'a> {
 impl<'a> Sources<'a> {
     /// The sources of `dataset`; `embed` embeds the animal training captions.
     pub fn new(dataset: &'a Dataset, embed: &mut Embed) -> Result<Sources<'a>> {
-        let skel = &dataset.domains["animal"].skeleton.skeleton;
-        let train = windows(dataset, "animal", &["train"])?;
+        let skel = &dataset.domains.animal.skeleton.skeleton;
+        let train = windows(dataset, DomainKind::Animal, &[Split::Train])?;
         let mut texts = Vec::new();
         let mut owner = Vec::new();
         for (i, (_, caps)) in train.iter().enumerate() {
@@ -58,7 +59,10 @@ impl<'a> Sources<'a> {
             }
         }
         let vectors = embed(&texts)?;
-        let human = dataset.index.domains["human"]
+        let human = dataset
+            .index
+            .domains
+            .human
             .windows
             .iter()
             .enumerate()
@@ -113,8 +117,8 @@ impl<'a> Sources<'a> {
                 "library window '{id}' is not in the dataset (was the checkpoint trained on it?)"
             ))
         })?;
-        let d = &self.dataset.domains["human"];
-        let win = &self.dataset.index.domains["human"].windows[w];
+        let d = &self.dataset.domains.human;
+        let win = &self.dataset.index.domains.human.windows[w];
         let len = frames.min(win.len - start.min(win.len - 1));
         let skel = &d.skeleton.skeleton;
         let clip = canonical::window(skel, &d.clips[win.clip], win.start + start, len)?;

@@ -8,7 +8,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
@@ -225,6 +225,6 @@ impl Checkpoint {
 
 /// The tensors of a safetensors file's bytes.
 fn tensors((path, bytes): &(PathBuf, Vec<u8>)) -> Result<HashMap<String, Tensor>> {
-    candle_core::safetensors::load_buffer(bytes, &Device::Cpu)
+    candle_core::safetensors::load_buffer(bytes, &crate::model::device())
         .map_err(|e| Error::invalid(path, format!("not a safetensors file: {e}")))
 }

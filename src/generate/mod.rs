@@ -7,7 +7,9 @@
 //! exact length, feet on the floor, optional in-place root, output frame rate.
 //!
 //! - [`checkpoint`]: the network, statistics, skeletons and library of a checkpoint.
-//! - [`retrieval`]: ranking the human motion library against a prompt.
+//! - [`library`]: the motion libraries as stored.
+//! - [`retrieval`]: ranking them against a prompt.
+//! - [`latent`]: the network's steps (encode, translate, roll out, decode).
 //! - [`human`]: a user's human motion file onto the checkpoint's human skeleton.
 //! - [`post`]: the steps after the network.
 //! - [`root`]: the source's heading put on the animal.
@@ -17,24 +19,25 @@
 pub mod checkpoint;
 pub mod head;
 pub mod human;
+pub mod latent;
+pub mod library;
 pub mod limbs;
 pub mod post;
 pub mod retrieval;
 pub mod root;
+mod source;
+
+pub use source::Source;
 
 use std::sync::Arc;
 
-use candle_core::{Device, Tensor};
-use serde::{Deserialize, Serialize};
+use candle_core::Tensor;
 
 use crate::data::{canonical, tracks};
 use crate::error::ce;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
-use crate::model::features::unpack;
-use crate::model::features::{normalised, offsets_of};
 use crate::motion::{mirror, Clip, Skeleton};
-use crate::rng::Rng;
 use crate::species::{shoulder_height, Species};
 use crate::text::prompt;
 
@@ -116,64 +119,6 @@ pub fn texts(prompt_text: &str, species: &Species, registry: &[Species]) -> Text
     Texts { animal, human }
 }
 
-/// The human motion a generation used, as the manifest records it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum Source {
-    /// A human library window, translated by the animal D_t.
-    Library {
-        /// Its dataset window id.
-        id: String,
-        /// Its caption that matched best.
-        caption: String,
-        /// Cosine similarity of that caption to the prompt's human version.
-        similarity: f32,
-        /// Its place among the matches (0 = best), chosen by the seed.
-        rank: usize,
-        /// First frame used (20 fps).
-        start_frame: usize,
-        /// Used mirrored left to right: the window shows the other side than the prompt names.
-        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-        mirrored: bool,
-    },
-    /// An animal training window (real animal motion, decoded on the species).
-    AnimalLibrary {
-        /// Its dataset window id.
-        id: String,
-        /// Its caption that matched best.
-        caption: String,
-        /// Cosine similarity of that caption's human version to the prompt's human version.
-        similarity: f32,
-        /// Its place among the matches (0 = best), chosen by the seed.
-        rank: usize,
-        /// First frame used (20 fps).
-        start_frame: usize,
-        /// Used mirrored left to right: the window shows the other side than the prompt names.
-        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-        mirrored: bool,
-    },
-    /// The user's file.
-    File {
-        /// Its path as given.
-        path: String,
-    },
-    /// No human motion: D_t rolled out from the text.
-    TextOnly {
-        /// Why.
-        reason: String,
-    },
-}
-
-impl Source {
-    /// Whether the source motion was used mirrored left to right.
-    pub fn mirrored(&self) -> bool {
-        match self {
-            Source::Library { mirrored, .. } | Source::AnimalLibrary { mirrored, .. } => *mirrored,
-            Source::File { .. } | Source::TextOnly { .. } => false,
-        }
-    }
-}
-
 /// A generated clip on a species' skeleton.
 pub struct Generated {
     /// The species' skeleton.
@@ -223,10 +168,10 @@ pub fn generate(
     let need = post::frames_needed(out_frames, req.fps, canonical::FPS);
     let max = ck.config.model.max_frames / POOL * POOL;
     let want = need.min(max);
-    let dev = Device::Cpu;
-    let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), &dev).map_err(ce)?;
+    let dev = ck.net.device();
+    let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), dev).map_err(ce)?;
     let text_only = |reason: String| -> Result<Sourced> {
-        let z = rollout(ck, &text, want.div_ceil(POOL), req.seed)?;
+        let z = latent::rollout(ck, &text, want.div_ceil(POOL), req.seed)?;
         Ok(Sourced {
             body: Body::Latent(z),
             frames: want,
@@ -258,7 +203,7 @@ pub fn generate(
         transfer,
     } = sourced;
     let mut clip = match body {
-        Body::Latent(z) => post::smooth_rotations(&decode(ck, &skeleton, &z, frames)?)?,
+        Body::Latent(z) => post::smooth_rotations(&latent::decode(ck, &skeleton, &z, frames)?)?,
         // Captured on the dataset's animal: the species' own bone lengths, its path scaled by
         // the two standing heights.
         Body::Captured(c) => c.scaled(
@@ -340,7 +285,7 @@ fn from_library(
         let z = lib.latent(c.pick.entry)
             [start * PRIMAL_SLOTS * fz..(start + l) * PRIMAL_SLOTS * fz]
             .to_vec();
-        Tensor::from_vec(z, (1, l, PRIMAL_SLOTS, fz), &Device::Cpu).map_err(ce)
+        Tensor::from_vec(z, (1, l, PRIMAL_SLOTS, fz), ck.net.device()).map_err(ce)
     };
     let captured = from_animal
         .then(|| lib.captured(c.pick.entry, start * POOL, valid, &ck.animal.skeleton))
@@ -352,7 +297,7 @@ fn from_library(
         None => {
             let limbs = side(lib.limbs(c.pick.entry, start * POOL), mirror::mirror_limbs);
             let heads = lib.heads(c.pick.entry, start * POOL);
-            let z = translate(ck, text, &latent()?)?;
+            let z = latent::translate(ck, text, &latent()?)?;
             (
                 Body::Latent(z),
                 Transfer::Human {
@@ -401,22 +346,9 @@ fn from_file(
     path: &str,
     want: usize,
 ) -> Result<Sourced> {
-    let dev = Device::Cpu;
     let frames = clip.frames().min(want);
-    let t = frames.div_ceil(POOL) * POOL;
-    let slots = ck.human.skeleton.len() + 1;
-    let mut x = normalised(clip, &ck.human_stats.mean, &ck.human_stats.std);
-    x.truncate(frames * slots * 6);
-    x.resize(t * slots * 6, 0.0);
-    let mut mask = vec![0f32; t];
-    mask[..frames].iter_mut().for_each(|m| *m = 1.0);
-    let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
-    let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
-    let offsets =
-        Tensor::from_vec(offsets_of(&ck.human.skeleton), (1, slots, 3), &dev).map_err(ce)?;
-    let c = ck.net.human.ae.encode_offsets(&offsets).map_err(ce)?;
-    let (z_h, _) = ck.net.human.ae.encode(&xt, &c, &mt).map_err(ce)?;
-    let z = translate(ck, text, &z_h)?;
+    let z_h = latent::encode_human(ck, clip, frames)?;
+    let z = latent::translate(ck, text, &z_h)?;
     let h = canonical::standing_height(&ck.human.skeleton);
     let transfer = Transfer::Human {
         track: tracks::track(&ck.human.skeleton, clip),
@@ -531,59 +463,4 @@ pub fn libraries(
             (h, a) => h.or(a),
         }),
     }
-}
-
-/// Relative size of the seeded noise in a text-only rollout (seed 0 adds none).
-pub const ROLLOUT_NOISE: f64 = 0.1;
-
-/// The text-only rollout of `l` latent frames; seeds other than 0 add Gaussian noise of
-/// [`ROLLOUT_NOISE`] × each frame's own RMS to the frame before it is fed back. (The frame's
-/// scale, not the human library's: a model trained on animal data alone has an untrained human
-/// encoder, so its library says nothing about the animal latent's scale.)
-fn rollout(ck: &Checkpoint, text: &Tensor, l: usize, seed: u64) -> Result<Tensor> {
-    let width = PRIMAL_SLOTS * ck.config.model.latent_dim;
-    let rng = std::cell::RefCell::new(Rng(seed));
-    let noise = |_k: usize, frame: &Tensor| -> candle_core::Result<Option<Tensor>> {
-        if seed == 0 {
-            return Ok(None);
-        }
-        let rms = frame.sqr()?.mean_all()?.sqrt()?.to_scalar::<f32>()? as f64;
-        let scale = ROLLOUT_NOISE * rms;
-        let mut r = rng.borrow_mut();
-        let values: Vec<f32> = (0..width).map(|_| (r.gaussian() * scale) as f32).collect();
-        Tensor::from_vec(values, (1, 1, width), &Device::Cpu).map(Some)
-    };
-    let z = ck
-        .net
-        .animal
-        .text
-        .rollout_noisy(text, l, noise)
-        .map_err(ce)?;
-    let fz = ck.config.model.latent_dim;
-    z.reshape((1, l, PRIMAL_SLOTS, fz)).map_err(ce)
-}
-
-/// The animal latent of human latent `z_h` `(1, L, 7, f_z)` under `text` `(1, 384)`.
-fn translate(ck: &Checkpoint, text: &Tensor, z_h: &Tensor) -> Result<Tensor> {
-    let l = z_h.dim(1).map_err(ce)?;
-    let mask = Tensor::ones((1, l), candle_core::DType::F32, &Device::Cpu).map_err(ce)?;
-    ck.net.animal.text.forward(text, z_h, &mask).map_err(ce)
-}
-
-/// The first `frames` frames of animal latent `z` decoded on `skeleton`'s offsets, at 20 fps.
-fn decode(ck: &Checkpoint, skeleton: &Skeleton, z: &Tensor, frames: usize) -> Result<Clip> {
-    let dev = Device::Cpu;
-    let l = z.dim(1).map_err(ce)?;
-    let t = l * POOL;
-    let slots = skeleton.len() + 1;
-    let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), &dev).map_err(ce)?;
-    let ae = &ck.net.animal.ae;
-    let c = ae.encode_offsets(&offsets).map_err(ce)?;
-    let mut mask = vec![0f32; t];
-    mask[..frames.min(t)].iter_mut().for_each(|m| *m = 1.0);
-    let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
-    let y = ae.decode(z, &c, &mt).map_err(ce)?.squeeze(0).map_err(ce)?;
-    let y: Vec<Vec<Vec<f32>>> = y.to_vec3().map_err(ce)?;
-    let s = &ck.animal_stats;
-    unpack(&y[..frames.min(t)], &s.mean, &s.std)
 }

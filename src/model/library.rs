@@ -21,13 +21,14 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::data::store::Dataset;
+use crate::data::split::Split;
+use crate::data::store::{Dataset, DomainKind};
 use crate::data::{canonical, tracks};
 use crate::error::{ce, Error, Result};
 use crate::io::atomic::write_atomic;
 use crate::text::cache::CachedEncoder;
 
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 
 use super::autoencoder::POOL;
 use super::features::{normalised, offsets_of};
@@ -66,11 +67,10 @@ pub fn motion_width(joints: usize) -> usize {
 }
 
 /// The splits each domain's library holds.
-pub fn splits(domain: &str) -> &'static [&'static str] {
-    if domain == "human" {
-        &["train", "test"]
-    } else {
-        &["train"]
+pub fn splits(domain: DomainKind) -> &'static [Split] {
+    match domain {
+        DomainKind::Human => &[Split::Train, Split::Test],
+        DomainKind::Animal => &[Split::Train],
     }
 }
 
@@ -79,20 +79,16 @@ pub fn splits(domain: &str) -> &'static [&'static str] {
 pub fn write(
     dataset: &Dataset,
     net: &Network,
-    domain: &str,
+    domain: DomainKind,
     encoder: &mut CachedEncoder,
     dir: &Path,
 ) -> Result<usize> {
-    let (index, data) = dataset.domain(domain)?;
-    let ae = if domain == "human" {
-        &net.human.ae
-    } else {
-        &net.animal.ae
-    };
+    let (index, data) = dataset.domain(domain);
+    let ae = &net.domain(domain).ae;
     let skeleton = &data.skeleton.skeleton;
     let slots = skeleton.len() + 1;
-    let dev = Device::Cpu;
-    let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), &dev).map_err(ce)?;
+    let dev = net.device();
+    let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), dev).map_err(ce)?;
     let c = ae.encode_offsets(&offsets).map_err(ce)?;
     let fz = net.cfg.latent_dim;
     let (mut texts, mut entries, mut latents) =
@@ -101,7 +97,7 @@ pub fn write(
     let mut limbs: Vec<f32> = Vec::new();
     let mut heads: Vec<f32> = Vec::new();
     // Captured motion, animal library only: each clip once, its windows pointing into it.
-    let keep_motion = domain != "human";
+    let keep_motion = domain == DomainKind::Animal;
     let mut motion: Vec<f32> = Vec::new();
     let mut clip_rows: std::collections::BTreeMap<usize, usize> = Default::default();
     let width = motion_width(skeleton.len());
@@ -118,8 +114,8 @@ pub fn write(
             x.resize(t * slots * 6, 0.0);
             let mut mask = vec![0f32; t];
             mask[..w.len].iter_mut().for_each(|m| *m = 1.0);
-            let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
-            let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
+            let xt = Tensor::from_vec(x, (1, t, slots, 6), dev).map_err(ce)?;
+            let mt = Tensor::from_vec(mask, (1, t), dev).map_err(ce)?;
             let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;
             let z: Vec<f32> = z.flatten_all().and_then(|z| z.to_vec1()).map_err(ce)?;
             let rows: Vec<usize> = (texts.len()..texts.len() + w.captions.len()).collect();
@@ -163,7 +159,7 @@ pub fn write(
     }
     // Animal captions are embedded in their human version ("a pup sits down" → "a person sits
     // down"), the form generation queries both libraries with, so their similarities compare.
-    if domain != "human" {
+    if domain == DomainKind::Animal {
         let registry = crate::species::builtin()?;
         for t in &mut texts {
             *t = crate::text::prompt::to_human(t, "person", &registry);

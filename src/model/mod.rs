@@ -29,6 +29,13 @@ pub mod weights;
 
 use serde::{Deserialize, Serialize};
 
+/// The device networks are built on: the CPU (the fused kernels run on host memory). The one
+/// place it is chosen; everything else takes it from the network it feeds
+/// ([`network::Network::device`], the evaluator's) or from the tensors it is given.
+pub fn device() -> candle_core::Device {
+    candle_core::Device::Cpu
+}
+
 /// The latent head E_t's form. Config files spell it `"linear"` or `"mlp"`; anything else is an
 /// error naming the file and line (a typo used to train the linear head silently).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

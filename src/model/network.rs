@@ -5,6 +5,7 @@
 //! reconstruction and velocity term is masked, end-effector velocities are divided by body height,
 //! and the weights multiply their terms.
 
+use crate::data::store::DomainKind;
 use candle_core::{Result, Tensor, D};
 use candle_nn::VarBuilder;
 
@@ -91,9 +92,19 @@ pub struct Network {
     pub human: Domain,
     /// Animal autoencoder, head and D_t.
     pub animal: Domain,
+    /// The device of its variables (the `VarBuilder`'s).
+    device: candle_core::Device,
 }
 
 impl Network {
+    /// The autoencoder, head and D_t of domain `kind`.
+    pub fn domain(&self, kind: DomainKind) -> &Domain {
+        match kind {
+            DomainKind::Human => &self.human,
+            DomainKind::Animal => &self.animal,
+        }
+    }
+
     /// A network for a human skeleton with `human_joints` joints and an animal one with
     /// `animal_joints`, with their primal joints.
     pub fn new(
@@ -106,7 +117,13 @@ impl Network {
             cfg: cfg.clone(),
             human: Domain::new(human.0, human.1, cfg, vb.pp("human"))?,
             animal: Domain::new(animal.0, animal.1, cfg, vb.pp("animal"))?,
+            device: vb.device().clone(),
         })
+    }
+
+    /// The device its variables live on: inputs must be built there.
+    pub fn device(&self) -> &candle_core::Device {
+        &self.device
     }
 
     /// Latent frames of the longest clip.
@@ -164,8 +181,10 @@ pub struct Batch {
     pub species_fk: Kinematic,
 }
 
-/// Every loss term of one step.
-#[derive(Clone, Debug, Default, serde::Serialize)]
+/// Every loss term of one step (a line of a checkpoint's `log.jsonl`; terms newer than a log
+/// read back as 0).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct Terms {
     /// Human reconstruction.
     pub jrec_h: f32,
@@ -191,6 +210,26 @@ pub struct Terms {
     pub ground: f32,
     /// The weighted sum.
     pub total: f32,
+}
+
+impl Terms {
+    /// Every term with its name in the log, the weighted sum first.
+    pub fn named(&self) -> [(&'static str, f32); 12] {
+        [
+            ("total", self.total),
+            ("jrec_h", self.jrec_h),
+            ("jrec_a", self.jrec_a),
+            ("trec_h", self.trec_h),
+            ("trec_a", self.trec_a),
+            ("clip_h", self.clip_h),
+            ("clip_a", self.clip_a),
+            ("cons", self.cons),
+            ("clip_swap", self.clip_swap),
+            ("ee", self.ee),
+            ("ee_pos", self.ee_pos),
+            ("ground", self.ground),
+        ]
+    }
 }
 
 /// Mean squared error over valid frames: `a`, `b` `(batch, frames, …)`, `mask` `(batch, frames)`.

@@ -2,7 +2,7 @@
 //! skeleton's kinematics, and batches of random motion, so the integration tests and
 //! `cargo bench --bench model` build the same inputs from one place.
 
-use candle_core::{DType, Device, Result, Tensor};
+use candle_core::{DType, Result, Tensor};
 
 use crate::motion::skeleton::PRIMAL_SLOTS;
 use crate::motion::skeleton_file;
@@ -22,7 +22,7 @@ pub fn noise(shape: &[usize], seed: u64) -> Result<Tensor> {
             ((s >> 33) as f64 / (1u64 << 31) as f64 * 2.0 - 1.0) as f32
         })
         .collect();
-    Tensor::from_vec(v, shape, &Device::Cpu)
+    Tensor::from_vec(v, shape, &super::device())
 }
 
 /// The kinematics of built-in skeleton `name` (identity feature statistics, height 1), its
@@ -39,7 +39,7 @@ pub fn kinematic(name: &str) -> crate::error::Result<(Kinematic, usize, [usize; 
         .flat_map(|x| x.offset.as_vec3().to_array())
         .collect();
     let ee: Vec<u32> = roles.end_effectors.iter().map(|e| e.0 as u32).collect();
-    let dev = Device::Cpu;
+    let dev = super::device();
     let ce = crate::error::ce;
     let k = Kinematic {
         parents: s.joints().iter().map(|x| x.parent.map(|p| p.0)).collect(),
@@ -60,7 +60,7 @@ pub fn domain_batch(j: usize, b: usize, t: usize, padded: usize, seed: u64) -> R
     mask[t - padded.min(t)..t].iter_mut().for_each(|m| *m = 0.0);
     Ok(DomainBatch {
         x: noise(&[b, t, j + 1, 6], seed)?,
-        mask: Tensor::from_vec(mask, (b, t), &Device::Cpu)?,
+        mask: Tensor::from_vec(mask, (b, t), &super::device())?,
         offsets: noise(&[b, j + 1, 3], seed + 1)?,
         text: noise(&[b, 384], seed + 2)?,
     })

@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{DType, Device, Tensor, Var};
+use candle_core::{DType, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 
 use crate::error::{ce, Error, Result};
@@ -24,7 +24,7 @@ pub fn build_network(
     animal: &Skeleton,
 ) -> Result<(VarMap, Network)> {
     let varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &super::device());
     let shape = |s: &Skeleton| -> Result<(usize, [usize; PRIMAL_SLOTS])> {
         let roles = s.roles().ok_or_else(|| Error::Skeleton {
             skeleton: s.name().to_string(),
@@ -55,7 +55,7 @@ pub fn init_vars(varmap: &VarMap, seed: u64) -> Result<()> {
                 .map(|v| v as f32)
                 .collect()
         };
-        var.set(&Tensor::from_vec(values, dims, &Device::Cpu).map_err(ce)?)
+        var.set(&Tensor::from_vec(values, dims, var.device()).map_err(ce)?)
             .map_err(ce)?;
     }
     Ok(())

@@ -5,7 +5,8 @@
 use candle_core::{Device, Result, Tensor};
 
 use crate::data::canonical;
-use crate::data::store::Dataset;
+use crate::data::split::Split;
+use crate::data::store::{Dataset, DomainKind};
 use crate::error::{Error, Result as OmgResult};
 use crate::model::features::{normalised, offsets_of};
 use crate::model::network::{DomainBatch, Kinematic};
@@ -30,11 +31,11 @@ pub struct Windows {
 /// captions are registered in `texts` (index = embedding row).
 pub fn windows(
     dataset: &Dataset,
-    domain: &str,
-    split: &str,
+    domain: DomainKind,
+    split: Split,
     texts: &mut Vec<String>,
 ) -> OmgResult<Windows> {
-    let (index, d) = dataset.domain(domain)?;
+    let (index, d) = dataset.domain(domain);
     let skeleton = &d.skeleton.skeleton;
     let slots = skeleton.len() + 1;
     let (mut features, mut lengths, mut captions) = (Vec::new(), Vec::new(), Vec::new());

@@ -6,12 +6,13 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 use crate::data::store::Dataset;
 use crate::error::{ce, Error, Result};
 use crate::io::atomic::write_atomic;
+use crate::model::network::Terms;
 use crate::motion::skeleton_file;
 use crate::rng::Rng;
 
@@ -43,7 +44,7 @@ fn save_tensors(map: &HashMap<String, Tensor>, path: &Path) -> Result<()> {
 }
 
 fn load_tensors(path: &Path) -> Result<HashMap<String, Tensor>> {
-    candle_core::safetensors::load(path, &Device::Cpu)
+    candle_core::safetensors::load(path, &crate::model::device())
         .map_err(|e| Error::invalid(path, e.to_string()))
 }
 
@@ -67,16 +68,17 @@ pub fn save(
     save_tensors(ema, &dir.join("model.safetensors"))?;
     save_tensors(&adam.state(), &dir.join("optimizer.safetensors"))?;
     let mut stats = HashMap::new();
-    for (name, d) in &dataset.domains {
+    let dev = crate::model::device();
+    for (name, d) in dataset.domains.iter() {
         let n = d.mean.len();
         let flat = |v: &[[f32; 6]]| v.iter().flatten().copied().collect::<Vec<f32>>();
         stats.insert(
             format!("{name}.mean"),
-            Tensor::from_vec(flat(&d.mean), (n, 6), &Device::Cpu).map_err(ce)?,
+            Tensor::from_vec(flat(&d.mean), (n, 6), &dev).map_err(ce)?,
         );
         stats.insert(
             format!("{name}.std"),
-            Tensor::from_vec(flat(&d.std), (n, 6), &Device::Cpu).map_err(ce)?,
+            Tensor::from_vec(flat(&d.std), (n, 6), &dev).map_err(ce)?,
         );
         let toml = skeleton_file::to_toml(&d.skeleton);
         write_atomic(
@@ -157,26 +159,18 @@ pub fn load(
 pub fn plot(log: &[LogLine]) -> String {
     const W: f64 = 720.0;
     const H: f64 = 360.0;
-    let keys = [
-        "total",
-        "jrec_h",
-        "jrec_a",
-        "trec_h",
-        "trec_a",
-        "clip_h",
-        "clip_a",
-        "cons",
-        "clip_swap",
-        "ee",
-    ];
+    let keys = Terms::default().named().map(|(k, _)| k);
     let colours = [
         "#000", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-        "#7f7f7f", "#17becf",
+        "#7f7f7f", "#17becf", "#bcbd22", "#aec7e8",
     ];
     let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
     let values = |k: &str| -> Vec<(f64, f64)> {
         log.iter()
-            .filter_map(|l| Some((l.step as f64, l.terms.get(k)?.as_f64()?)))
+            .filter_map(|l| {
+                let (_, v) = l.terms.named().into_iter().find(|(name, _)| *name == k)?;
+                Some((l.step as f64, v as f64))
+            })
             .filter(|(_, v)| *v > 0.0)
             .collect()
     };

@@ -4,10 +4,11 @@
 
 use std::path::Path;
 
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 
 use crate::data::canonical;
-use crate::data::store::Dataset;
+use crate::data::split::Split;
+use crate::data::store::{Dataset, DomainKind};
 use crate::error::{ce, Error, Result};
 use crate::model::network::Network;
 use crate::motion::fk;
@@ -22,11 +23,11 @@ pub fn load_network(cfg: &TrainConfig, dataset: &Dataset, dir: &Path) -> Result<
     let (varmap, net) = build_network(
         &cfg.model,
         cfg.seed,
-        &dataset.domains["human"].skeleton.skeleton,
-        &dataset.domains["animal"].skeleton.skeleton,
+        &dataset.domains.human.skeleton.skeleton,
+        &dataset.domains.animal.skeleton.skeleton,
     )?;
     let path = dir.join("model.safetensors");
-    let weights = candle_core::safetensors::load(&path, &Device::Cpu)
+    let weights = candle_core::safetensors::load(&path, net.device())
         .map_err(|e| Error::invalid(&path, e.to_string()))?;
     set_weights(&varmap, &weights, &path)?;
     Ok(net)
@@ -35,10 +36,10 @@ pub fn load_network(cfg: &TrainConfig, dataset: &Dataset, dir: &Path) -> Result<
 /// One autoencoder's reconstruction error on one split.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Reconstruction {
-    /// `human` or `animal`.
-    pub domain: &'static str,
-    /// `test` or `train`.
-    pub split: &'static str,
+    /// Which autoencoder.
+    pub domain: DomainKind,
+    /// Which windows.
+    pub split: Split,
     /// Mean joint position error, centimetres.
     pub cm: f64,
     /// The same relative to the root, centimetres.
@@ -59,8 +60,8 @@ pub fn complete(
     let net = load_network(cfg, dataset, dir)?;
     let mut report = serde_json::Map::new();
     let mut errors = Vec::new();
-    for domain in ["human", "animal"] {
-        for split in ["test", "train"] {
+    for domain in [DomainKind::Human, DomainKind::Animal] {
+        for split in [Split::Test, Split::Train] {
             let (cm, rel) = reconstruction_cm(&net, dataset, domain, split)?;
             let r = |v: f64| serde_json::json!((v * 100.0).round() / 100.0);
             report.insert(format!("{domain}_{split}_mpjpe_cm"), r(cm));
@@ -76,8 +77,8 @@ pub fn complete(
     let eval = serde_json::to_vec_pretty(&report).expect("report serialises");
     crate::io::atomic::write_atomic(&dir.join("eval.json"), &eval)?;
     let windows = [
-        crate::model::library::write(dataset, &net, "human", encoder, dir)?,
-        crate::model::library::write(dataset, &net, "animal", encoder, dir)?,
+        crate::model::library::write(dataset, &net, DomainKind::Human, encoder, dir)?,
+        crate::model::library::write(dataset, &net, DomainKind::Animal, encoder, dir)?,
     ];
     Ok((errors, windows))
 }
@@ -86,20 +87,15 @@ pub fn complete(
 pub fn reconstruction_cm(
     net: &Network,
     dataset: &Dataset,
-    domain: &str,
-    split: &str,
+    domain: DomainKind,
+    split: Split,
 ) -> Result<(f64, f64)> {
-    let index = &dataset.index.domains[domain];
-    let d = &dataset.domains[domain];
+    let (index, d) = dataset.domain(domain);
     let skeleton = &d.skeleton.skeleton;
-    let ae = if domain == "human" {
-        &net.human.ae
-    } else {
-        &net.animal.ae
-    };
+    let ae = &net.domain(domain).ae;
     let slots = skeleton.len() + 1;
-    let dev = Device::Cpu;
-    let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), &dev).map_err(ce)?;
+    let dev = net.device();
+    let offsets = Tensor::from_vec(offsets_of(skeleton), (1, slots, 3), dev).map_err(ce)?;
     let c = ae.encode_offsets(&offsets).map_err(ce)?;
     let (mut total, mut relative, mut count) = (0.0, 0.0, 0usize);
     for w in index
@@ -113,8 +109,8 @@ pub fn reconstruction_cm(
         x.resize(t * slots * 6, 0.0);
         let mut mask = vec![0f32; t];
         mask[..clip.frames()].iter_mut().for_each(|m| *m = 1.0);
-        let xt = Tensor::from_vec(x, (1, t, slots, 6), &dev).map_err(ce)?;
-        let mt = Tensor::from_vec(mask, (1, t), &dev).map_err(ce)?;
+        let xt = Tensor::from_vec(x, (1, t, slots, 6), dev).map_err(ce)?;
+        let mt = Tensor::from_vec(mask, (1, t), dev).map_err(ce)?;
         let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;
         let y = ae.decode(&z, &c, &mt).map_err(ce)?.squeeze(0).map_err(ce)?;
         let y: Vec<Vec<Vec<f32>>> = y.to_vec3().map_err(ce)?;

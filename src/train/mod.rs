@@ -16,9 +16,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 
-use crate::data::store::{self, Dataset};
+use crate::data::split::Split;
+use crate::data::store::{self, Dataset, DomainKind};
 use crate::error::{ce, Error, Result};
 use crate::model::features::offsets_of;
 use crate::model::network::{Batch, Terms};
@@ -60,25 +61,22 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         ));
     }
     let dataset = store::read(&cfg.dataset)?;
-    let animal_skel = dataset
-        .domains
-        .get("animal")
-        .map(|d| d.skeleton.skeleton.name().to_string());
+    let animal_skel = dataset.domains.animal.skeleton.skeleton.name().to_string();
     let registry = species::builtin()?;
     let mut species_kin = Vec::new();
-    let dev = Device::Cpu;
+    let dev = crate::model::device();
     for s in &registry {
-        if Some(&s.skeleton) != animal_skel.as_ref() {
+        if s.skeleton != animal_skel {
             return Err(Error::invalid(
                 &cfg.dataset,
                 format!(
-                    "the dataset's animal skeleton is {:?} but species '{}' uses '{}'; build the dataset on '{}'",
+                    "the dataset's animal skeleton is '{}' but species '{}' uses '{}'; build the dataset on '{}'",
                     animal_skel, s.name, s.skeleton, s.skeleton
                 ),
             ));
         }
         let skel = s.skeleton()?;
-        let d = &dataset.domains["animal"];
+        let d = &dataset.domains.animal;
         species_kin.push((
             s.name.clone(),
             kinematic(&skel, &d.mean, &d.std, &dev)?,
@@ -86,8 +84,8 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         ));
     }
     let mut texts = Vec::new();
-    let human = windows(&dataset, "human", "train", &mut texts)?;
-    let animal = windows(&dataset, "animal", "train", &mut texts)?;
+    let human = windows(&dataset, DomainKind::Human, Split::Train, &mut texts)?;
+    let animal = windows(&dataset, DomainKind::Animal, Split::Train, &mut texts)?;
     let mut swapped = HashMap::new();
     for caps in &human.captions {
         for &row in caps {
@@ -108,7 +106,7 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
     let vectors = cached.embed(&refs)?;
     let flat: Vec<f32> = vectors.into_iter().flatten().collect();
     let embeddings = Tensor::from_vec(flat, (texts.len(), encoder::DIM), &dev).map_err(ce)?;
-    let hd = &dataset.domains["human"];
+    let hd = &dataset.domains.human;
     let human_fk = kinematic(&hd.skeleton.skeleton, &hd.mean, &hd.std, &dev)?;
     Ok(Prepared {
         dataset,
@@ -129,12 +127,12 @@ pub struct LogLine {
     /// Steps per second over the last interval.
     pub steps_per_s: f64,
     /// Loss terms.
-    pub terms: serde_json::Value,
+    pub terms: Terms,
 }
 
 /// Builds one batch: human and animal windows, a random species for the cross terms.
 fn next_batch(p: &Prepared, cfg: &TrainConfig, rng: &mut Rng) -> Result<Batch> {
-    let dev = Device::Cpu;
+    let dev = p.embeddings.device().clone();
     let (human, caps) = sample(
         &p.human,
         cfg.batch,
@@ -198,8 +196,8 @@ pub fn run(
     let (varmap, net) = build_network(
         &cfg.model,
         cfg.seed,
-        &prepared.dataset.domains["human"].skeleton.skeleton,
-        &prepared.dataset.domains["animal"].skeleton.skeleton,
+        &prepared.dataset.domains.human.skeleton.skeleton,
+        &prepared.dataset.domains.animal.skeleton.skeleton,
     )?;
     let adam_cfg = AdamConfig {
         lr: cfg.lr,
@@ -248,7 +246,7 @@ pub fn run(
             let line = LogLine {
                 step,
                 steps_per_s: since as f64 / tick.elapsed().as_secs_f64().max(1e-9),
-                terms: serde_json::to_value(&terms).expect("terms serialise"),
+                terms: terms.clone(),
             };
             report(&line, cfg.steps);
             log.push(line);

@@ -45,7 +45,7 @@ fn imported_clips_keep_the_capture_motion() {
 #[test]
 fn canonical_clips_start_at_the_origin_facing_z_on_the_floor() {
     let Some(ds) = dataset() else { return };
-    for (name, d) in &ds.domains {
+    for (name, d) in ds.domains.iter() {
         let s = &d.skeleton.skeleton;
         for (clip, entry) in d.clips.iter().zip(&ds.index.domains[name].clips) {
             assert_eq!(clip.fps(), 20.0);
@@ -68,18 +68,22 @@ fn canonical_clips_start_at_the_origin_facing_z_on_the_floor() {
 #[test]
 fn windows_have_lengths_captions_and_whole_clip_splits() {
     let Some(ds) = dataset() else { return };
-    for d in ds.index.domains.values() {
+    for (_, d) in ds.index.domains.iter() {
         for w in &d.windows {
             assert!((40..=196).contains(&w.len), "{}", w.id);
             assert!(w.start + w.len <= d.clips[w.clip].frames);
             let distinct: std::collections::HashSet<&String> = w.captions.iter().collect();
             assert!(distinct.len() >= 3, "{}: {:?}", w.id, w.captions);
         }
-        let test = d.clips.iter().filter(|c| c.split == "test").count() as f64;
+        let test = d
+            .clips
+            .iter()
+            .filter(|c| c.split == omg::data::split::Split::Test)
+            .count() as f64;
         let share = test / d.clips.len() as f64;
         assert!((0.10..=0.20).contains(&share), "test share {share}");
     }
-    let dog = &ds.index.domains["animal"];
+    let dog = &ds.index.domains.animal;
     let subjects = [
         "a dog ",
         "the dog ",
@@ -108,7 +112,7 @@ fn mean_hip(ds: &Dataset, id: &str) -> f64 {
 #[test]
 fn sitting_windows_sit_lower_than_walking_ones_and_jumps_leave_the_ground() {
     let Some(ds) = dataset() else { return };
-    let dog = &ds.index.domains["animal"];
+    let dog = &ds.index.domains.animal;
     let only = |w: &&omg::data::store::WindowEntry, a: &str, not: &[&str]| {
         w.actions.iter().any(|x| x == a) && !w.actions.iter().any(|x| not.contains(&x.as_str()))
     };
@@ -140,7 +144,7 @@ fn sitting_windows_sit_lower_than_walking_ones_and_jumps_leave_the_ground() {
         }
     }
     assert!(compared > 0, "no clip has both sitting and walking windows");
-    let skel = &ds.domains["animal"].skeleton.skeleton;
+    let skel = &ds.domains.animal.skeleton.skeleton;
     let paws = {
         let p = skel.roles().unwrap().primal;
         [p[1], p[2], p[4], p[5]]
@@ -173,8 +177,8 @@ fn sitting_windows_sit_lower_than_walking_ones_and_jumps_leave_the_ground() {
 #[test]
 fn species_stand_at_their_height_with_feet_on_the_floor() {
     let Some(ds) = dataset() else { return };
-    let dog = &ds.index.domains["animal"];
-    let base = &ds.domains["animal"].skeleton.skeleton;
+    let dog = &ds.index.domains.animal;
+    let base = &ds.domains.animal.skeleton.skeleton;
     // The rest pose is a standing frame: take the standing window closest to it.
     let stillness = |c: &omg::motion::Clip| {
         let q = c.rotations();
@@ -287,14 +291,14 @@ fn dataset_files_are_deterministic_and_read_back() {
         );
     }
     let back = store::read(&a).unwrap();
-    assert_eq!(back.index.domains["animal"].clips.len(), 41);
+    assert_eq!(back.index.domains.animal.clips.len(), 41);
     let stats = omg(&["data", "stats", a.to_str().unwrap()]);
     let s = String::from_utf8_lossy(&stats.stdout);
     assert!(
         s.contains("animal (dog-mann): 41 clips") && s.contains("sit ") && s.contains("test:"),
         "{s}"
     );
-    let id = back.index.domains["animal"].windows[3].id.clone();
+    let id = back.index.domains.animal.windows[3].id.clone();
     let out = dir.path().join("w.usda");
     let show = omg(&[
         "data",
@@ -426,8 +430,8 @@ fn species_list_prints_json() {
 #[test]
 fn left_and_right_in_human_captions_match_the_motion() {
     let Some(ds) = dataset() else { return };
-    let human = &ds.index.domains["human"];
-    let skel = &ds.domains["human"].skeleton.skeleton;
+    let human = &ds.index.domains.human;
+    let skel = &ds.domains.human.skeleton.skeleton;
     let (l, r) = (skel.find("Hand_L").unwrap(), skel.find("Hand_R").unwrap());
     let mut checked = 0;
     for w in &human.windows {

@@ -6,7 +6,7 @@
 use serde::Serialize;
 
 use crate::data::canonical;
-use crate::data::store::Dataset;
+use crate::data::store::{Dataset, DomainKind};
 use crate::error::Result;
 
 use super::checks::{judge, measure, Expect, Side};
@@ -46,7 +46,7 @@ fn sets() -> Vec<(Expect, Vec<&'static str>, bool)> {
 
 /// Every check of [`sets`] on the `animal` windows of `dataset` (all splits).
 pub fn calibrate(dataset: &Dataset) -> Result<Vec<Calibration>> {
-    let (index, domain) = dataset.domain("animal")?;
+    let (index, domain) = dataset.domain(DomainKind::Animal);
     let skeleton = &domain.skeleton.skeleton;
     let mut measured = Vec::new();
     for w in &index.windows {

@@ -377,6 +377,44 @@ fn build(
     path: &Path,
     options: ReadOptions,
 ) -> Result<BvhFile> {
+    let n = raw.len();
+    let (rotations, root, mut tracks) = channel_values(&raw, values, frames);
+    let mut joints: Vec<Joint> = raw
+        .iter()
+        .map(|r| Joint {
+            name: r.name.clone(),
+            parent: r.parent.map(JointId),
+            offset: r.offset,
+            end_site: r.end_site,
+        })
+        .collect();
+    let (folded, kept) = fold_tracks(&raw, &mut joints, &mut tracks, path, options)?;
+    let name = path
+        .file_stem()
+        .map_or_else(|| "bvh".to_string(), |s| s.to_string_lossy().into_owned());
+    let skeleton = Skeleton::new(name, joints)?;
+    let mut clip = Clip::new(fps_of(frame_time), n, root, rotations)?;
+    for (j, track) in tracks.into_iter().enumerate() {
+        if let Some(track) = track {
+            clip.set_animated_offset(JointId(j), track)?;
+        }
+    }
+    Ok(BvhFile {
+        skeleton,
+        clip,
+        orders: euler_orders(&raw),
+        folded,
+        kept,
+        file_fps: 1.0 / frame_time,
+    })
+}
+
+/// The channels of every frame as data: local rotations `frames × joints` (row-major), the
+/// root's track (its offset when it has no position channels) and the position track of every
+/// other joint that has position channels.
+type ChannelValues = (Vec<DQuat>, Vec<DVec3>, Vec<Option<Vec<DVec3>>>);
+
+fn channel_values(raw: &[RawJoint], values: &[f64], frames: usize) -> ChannelValues {
     let width: usize = raw.iter().map(|j| j.channels.len()).sum();
     let n = raw.len();
     let mut rotations = vec![DQuat::IDENTITY; frames * n];
@@ -411,19 +449,23 @@ fn build(
             tracks[j] = track;
         }
     }
-    let mut joints: Vec<Joint> = raw
-        .iter()
-        .map(|r| Joint {
-            name: r.name.clone(),
-            parent: r.parent.map(JointId),
-            offset: r.offset,
-            end_site: r.end_site,
-        })
-        .collect();
+    (rotations, root, tracks)
+}
+
+/// Folds the constant position tracks of non-root joints into their offsets; moving ones are
+/// kept as animated offsets with `keep_translations`, an error naming the channels otherwise.
+/// Returns the (folded, kept) joints.
+fn fold_tracks(
+    raw: &[RawJoint],
+    joints: &mut [Joint],
+    tracks: &mut [Option<Vec<DVec3>>],
+    path: &Path,
+    options: ReadOptions,
+) -> Result<(Vec<JointId>, Vec<JointId>)> {
     let (mut folded, mut kept) = (Vec::new(), Vec::new());
-    for j in 1..n {
+    for j in 1..raw.len() {
         let Some(track) = &tracks[j] else { continue };
-        let mean = track.iter().copied().sum::<DVec3>() / frames as f64;
+        let mean = track.iter().copied().sum::<DVec3>() / track.len() as f64;
         let spread = track
             .iter()
             .map(|t| (*t - mean).abs().max_element())
@@ -453,8 +495,12 @@ fn build(
             ));
         }
     }
-    let orders = raw
-        .iter()
+    Ok((folded, kept))
+}
+
+/// The Euler order of each joint's rotation channels (`None` unless it has exactly three).
+fn euler_orders(raw: &[RawJoint]) -> Vec<Option<EulerOrder>> {
+    raw.iter()
         .map(|r| {
             let axes: Vec<Axis> = r
                 .channels
@@ -468,23 +514,5 @@ fn build(
                 .ok()
                 .and_then(EulerOrder::from_axes)
         })
-        .collect();
-    let name = path
-        .file_stem()
-        .map_or_else(|| "bvh".to_string(), |s| s.to_string_lossy().into_owned());
-    let skeleton = Skeleton::new(name, joints)?;
-    let mut clip = Clip::new(fps_of(frame_time), n, root, rotations)?;
-    for (j, track) in tracks.into_iter().enumerate() {
-        if let Some(track) = track {
-            clip.set_animated_offset(JointId(j), track)?;
-        }
-    }
-    Ok(BvhFile {
-        skeleton,
-        clip,
-        orders,
-        folded,
-        kept,
-        file_fps: 1.0 / frame_time,
-    })
+        .collect()
 }
