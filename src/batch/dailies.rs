@@ -50,10 +50,8 @@ pub fn check_version(manifest: &Manifest, path: &Path) -> Result<()> {
 /// How a task's source motion is named on its card (and filtered by).
 fn source_kind(s: Option<&Source>) -> (&'static str, String) {
     match s {
-        Some(Source::Library { id, caption, .. }) => ("human library", format!("{id} ({caption})")),
-        Some(Source::AnimalLibrary { id, caption, .. }) => {
-            ("animal library", format!("{id} ({caption})"))
-        }
+        Some(Source::Library(p)) => ("human library", format!("{} ({})", p.id, p.caption)),
+        Some(Source::AnimalLibrary(p)) => ("animal library", format!("{} ({})", p.id, p.caption)),
         Some(Source::File { path }) => ("user file", path.clone()),
         Some(Source::TextOnly { reason }) => ("text-only", reason.clone()),
         None => ("none", String::new()),

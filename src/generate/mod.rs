@@ -27,7 +27,7 @@ pub mod retrieval;
 pub mod root;
 mod source;
 
-pub use source::Source;
+pub use source::{Pick, Source};
 
 use std::sync::Arc;
 
@@ -308,27 +308,18 @@ fn from_library(
             )
         }
     };
-    let (id, caption, similarity, rank) =
-        (entry.id.clone(), c.pick.caption, c.pick.similarity, c.rank);
-    let start_frame = start * POOL;
+    let pick = Pick {
+        id: entry.id.clone(),
+        caption: c.pick.caption,
+        similarity: c.pick.similarity,
+        rank: c.rank,
+        start_frame: start * POOL,
+        mirrored,
+    };
     let source = if from_animal {
-        Source::AnimalLibrary {
-            id,
-            caption,
-            similarity,
-            rank,
-            start_frame,
-            mirrored,
-        }
+        Source::AnimalLibrary(pick)
     } else {
-        Source::Library {
-            id,
-            caption,
-            similarity,
-            rank,
-            start_frame,
-            mirrored,
-        }
+        Source::Library(pick)
     };
     Ok(Sourced {
         body,

@@ -2,42 +2,33 @@
 
 use serde::{Deserialize, Serialize};
 
+/// A library window a generation used.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Pick {
+    /// Its dataset window id.
+    pub id: String,
+    /// Its caption that matched best.
+    pub caption: String,
+    /// Cosine similarity of that caption (its human version, for animal windows) to the
+    /// prompt's human version.
+    pub similarity: f32,
+    /// Its place among the matches (0 = best), chosen by the seed.
+    pub rank: usize,
+    /// First frame used (20 fps).
+    pub start_frame: usize,
+    /// Used mirrored left to right: the window shows the other side than the prompt names.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirrored: bool,
+}
+
 /// The human motion a generation used, as the manifest records it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Source {
     /// A human library window, translated by the animal D_t.
-    Library {
-        /// Its dataset window id.
-        id: String,
-        /// Its caption that matched best.
-        caption: String,
-        /// Cosine similarity of that caption to the prompt's human version.
-        similarity: f32,
-        /// Its place among the matches (0 = best), chosen by the seed.
-        rank: usize,
-        /// First frame used (20 fps).
-        start_frame: usize,
-        /// Used mirrored left to right: the window shows the other side than the prompt names.
-        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-        mirrored: bool,
-    },
-    /// An animal training window (real animal motion, decoded on the species).
-    AnimalLibrary {
-        /// Its dataset window id.
-        id: String,
-        /// Its caption that matched best.
-        caption: String,
-        /// Cosine similarity of that caption's human version to the prompt's human version.
-        similarity: f32,
-        /// Its place among the matches (0 = best), chosen by the seed.
-        rank: usize,
-        /// First frame used (20 fps).
-        start_frame: usize,
-        /// Used mirrored left to right: the window shows the other side than the prompt names.
-        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-        mirrored: bool,
-    },
+    Library(Pick),
+    /// An animal training window (real animal motion, replayed on the species).
+    AnimalLibrary(Pick),
     /// The user's file.
     File {
         /// Its path as given.
@@ -51,11 +42,16 @@ pub enum Source {
 }
 
 impl Source {
+    /// The library window used, if any.
+    pub fn pick(&self) -> Option<&Pick> {
+        match self {
+            Source::Library(p) | Source::AnimalLibrary(p) => Some(p),
+            Source::File { .. } | Source::TextOnly { .. } => None,
+        }
+    }
+
     /// Whether the source motion was used mirrored left to right.
     pub fn mirrored(&self) -> bool {
-        match self {
-            Source::Library { mirrored, .. } | Source::AnimalLibrary { mirrored, .. } => *mirrored,
-            Source::File { .. } | Source::TextOnly { .. } => false,
-        }
+        self.pick().is_some_and(|p| p.mirrored)
     }
 }

@@ -125,8 +125,8 @@ pub const FPS: f64 = 30.0;
 /// The source as the report names it.
 fn source_name(s: &Source) -> String {
     match s {
-        Source::Library { id, .. } => format!("human {id}"),
-        Source::AnimalLibrary { id, .. } => format!("animal {id}"),
+        Source::Library(p) => format!("human {}", p.id),
+        Source::AnimalLibrary(p) => format!("animal {}", p.id),
         Source::File { path } => format!("file {path}"),
         Source::TextOnly { .. } => "text-only".into(),
     }
