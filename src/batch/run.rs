@@ -145,6 +145,7 @@ pub fn run(
         previous_records(&manifest, &journal)?
     };
     let inputs = Inputs::load(&tasks, registry)?;
+    let clips = human_clips(&tasks, &inputs, opts)?;
     let mut records: BTreeMap<usize, TaskRecord> = BTreeMap::new();
     let mut pending = Vec::new();
     for (i, t) in tasks.iter().enumerate() {
@@ -168,7 +169,7 @@ pub fn run(
     let running = Running {
         tasks: &tasks,
         embeddings: embed_texts(&pending, &inputs.texts, opts)?,
-        clips: human_clips(&tasks, &pending, &inputs, opts),
+        clips,
         inputs: &inputs,
         journal: Mutex::new(Journal::open(&journal)?),
         out: &opts.out,
@@ -299,31 +300,25 @@ fn embed_texts(
     Ok(embeddings)
 }
 
-/// A human motion file read for a task, or why it could not be (that task fails, the others
-/// run).
-type LoadedClip = std::result::Result<Arc<Clip>, String>;
-
-/// The human motion files of the `pending` tasks, each read once.
+/// Every human motion file of the selected tasks, each read and checked once, before any task
+/// runs: a bad one is bad input (the run stops, nothing written).
 fn human_clips<'a>(
     tasks: &[&'a Task],
-    pending: &[usize],
     inputs: &Inputs,
     opts: &Options,
-) -> BTreeMap<&'a Path, LoadedClip> {
+) -> Result<BTreeMap<&'a Path, Arc<Clip>>> {
     let mut clips = BTreeMap::new();
-    for &i in pending {
-        let s = &tasks[i].settings;
+    for t in tasks {
+        let s = &t.settings;
         if let MotionSpec::File(p) = &s.motion {
             if !clips.contains_key(p.as_path()) {
                 let ck = &inputs.checkpoints[&s.checkpoint];
-                let clip = human::load(p, &ck.human.skeleton, opts.joint_map.as_ref())
-                    .map(Arc::new)
-                    .map_err(|e| e.to_string());
-                clips.insert(p.as_path(), clip);
+                let clip = human::load(p, &ck.human.skeleton, opts.joint_map.as_ref())?;
+                clips.insert(p.as_path(), Arc::new(clip));
             }
         }
     }
-    clips
+    Ok(clips)
 }
 
 /// The state the parallel tasks of a run share.
@@ -331,7 +326,7 @@ struct Running<'a> {
     tasks: &'a [&'a Task],
     inputs: &'a Inputs,
     embeddings: HashMap<String, Vec<f32>>,
-    clips: BTreeMap<&'a Path, LoadedClip>,
+    clips: BTreeMap<&'a Path, Arc<Clip>>,
     journal: Mutex<Journal>,
     out: &'a Path,
     report: &'a (dyn Fn(&Event) + Sync),
@@ -351,19 +346,17 @@ impl Running<'_> {
         let texts = &self.inputs.texts[i];
         let mut record = task::record(t, texts, ck, &self.inputs.keys[i]);
         let motion = match &t.settings.motion {
-            MotionSpec::Library => Ok(Motion::Library),
-            MotionSpec::TextOnly => Ok(Motion::TextOnly),
-            MotionSpec::File(p) => self.clips[p.as_path()]
-                .clone()
-                .map(|c| Motion::Clip(c, p.display().to_string())),
+            MotionSpec::Library => Motion::Library,
+            MotionSpec::TextOnly => Motion::TextOnly,
+            MotionSpec::File(p) => {
+                Motion::Clip(self.clips[p.as_path()].clone(), p.display().to_string())
+            }
         };
-        let result = motion.map_err(Error::Argument).and_then(|motion| {
-            let embedded = (
-                self.embeddings[&texts.animal].as_slice(),
-                self.embeddings[&texts.human].as_slice(),
-            );
-            task::run(t, motion, ck, embedded, self.out, &mut record)
-        });
+        let embedded = (
+            self.embeddings[&texts.animal].as_slice(),
+            self.embeddings[&texts.human].as_slice(),
+        );
+        let result = task::run(t, motion, ck, embedded, self.out, &mut record);
         if let Err(e) = result {
             record.status = Status::Failed;
             record.error = Some(e.to_string());

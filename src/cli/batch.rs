@@ -55,7 +55,8 @@ pub enum Progress {
     Auto,
     /// One JSON event per line on stdout.
     Json,
-    /// No progress output (`omg generate` still prints the paths of the files it wrote).
+    /// No progress output (`omg generate` still prints the paths of the files it wrote; failed
+    /// tasks are still reported on stderr).
     None,
 }
 
@@ -173,7 +174,12 @@ pub fn execute(
             let _ = writeln!(stdout, "{}", serde_json::to_string(e).expect("event"));
             let _ = stdout.flush();
         }
-        Progress::None => {}
+        // No progress, but a failure always reaches stderr.
+        Progress::None => {
+            if let Event::TaskFailed { id, error, .. } = e {
+                eprintln!("omg: task {id} failed: {error}");
+            }
+        }
         Progress::Auto => state.lock().expect("progress lock").show(e, bar),
     };
     let summary = run::run(file, registry, opts, &report)

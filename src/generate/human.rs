@@ -245,8 +245,18 @@ pub fn load(
                 ))
             }
         };
-    let map = name_map(target, &names, joint_map, path)?;
     let n = names.len();
+    if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "frame {} joint '{}' has a position that is not a finite number",
+                i / n.max(1),
+                names[i % n.max(1)]
+            ),
+        ));
+    }
+    let map = name_map(target, &names, joint_map, path)?;
     let ours_rest: Vec<DVec3> = map.iter().map(|&i| rest[i]).collect();
     let their_legs = leg_length(target, &ours_rest);
     let our_legs = leg_length(target, &target.rest_positions());
@@ -261,6 +271,7 @@ pub fn load(
         .chunks_exact(n)
         .flat_map(|frame| map.iter().map(|&i| frame[i] * scale))
         .collect();
-    let clip = ik::clip_from_positions(target, &mapped, fps)?;
+    let clip = ik::clip_from_positions(target, &mapped, fps)
+        .map_err(|e| Error::invalid(path, e.to_string()))?;
     canonical::canonicalize(target, &clip).map_err(|e| Error::invalid(path, e.to_string()))
 }

@@ -27,12 +27,15 @@ pub fn fit_length(skeleton: &Skeleton, clip: &Clip, frames: usize) -> Result<(Cl
     let mut repeats = 0;
     while root.len() < frames {
         let join = root.len() - blend;
+        // The frame the repeat continues from: the first blended one, or the last frame when
+        // the clip is too short to blend (under 4 frames).
+        let from = join.min(root.len() - 1);
         let so_far = Clip::new(clip.fps(), joints, root.clone(), rot.clone())?;
-        let yaw = canonical::frame_heading(skeleton, &so_far, join)?
+        let yaw = canonical::frame_heading(skeleton, &so_far, from)?
             - canonical::frame_heading(skeleton, clip, 0)?;
         let turned = canonical::move_clip(clip, yaw, DVec3::ZERO);
         let start = turned.root_translation()[0];
-        let shift = DVec3::new(root[join].x - start.x, 0.0, root[join].z - start.z);
+        let shift = DVec3::new(root[from].x - start.x, 0.0, root[from].z - start.z);
         let next = canonical::move_clip(&turned, 0.0, shift);
         for k in 0..blend {
             let w = (k + 1) as f64 / (blend + 1) as f64;
@@ -245,6 +248,15 @@ mod tests {
         }
         let (short, repeats) = fit_length(&skel, &clip, 10).unwrap();
         assert_eq!((short.frames(), repeats), (10, 0));
+        // Clips too short to blend (1 to 3 frames) repeat from their last frame.
+        for n_frames in 1..4 {
+            let root = (0..n_frames)
+                .map(|i| DVec3::new(0.0, 0.5, 0.05 * i as f64))
+                .collect();
+            let tiny = Clip::new(20.0, n, root, vec![DQuat::IDENTITY; n_frames * n]).unwrap();
+            let (long, _) = fit_length(&skel, &tiny, 20).unwrap();
+            assert_eq!(long.frames(), 20, "{n_frames}-frame clip");
+        }
     }
 
     #[test]

@@ -89,8 +89,9 @@ pub struct ModelConfig {
     pub lambda_ee_pos: f64,
     /// λ6: ground contact. Per frame, the soft minimum of the translated animal's front paws'
     /// heights and that of its hind paws (each above its rest clearance, ÷ body height) follow
-    /// the human's lowest foot: a planted human keeps a front and a hind paw on the floor, a
-    /// jumping one lifts both (0 = off, as in the paper).
+    /// the human's lowest foot, and its root's height over rest follows the human's: a planted
+    /// human keeps the animal standing on a front and a hind paw, a jumping one lifts both, a
+    /// crouching one lowers it (0 = off, as in the paper).
     #[serde(default)]
     pub lambda_ground: f64,
     /// Train the animal autoencoder, head and D_t only: no human data, no transfer (the

@@ -158,6 +158,8 @@ pub struct Kinematic {
     pub clearance: Tensor,
     /// Standing height used to make velocities scale free, metres.
     pub height: f64,
+    /// Rest height of the root above the floor, metres.
+    pub root_height: f64,
     /// Feature mean `(J+1, 6)` and standard deviation, to denormalise.
     pub mean: Tensor,
     /// Standard deviation `(J+1, 6)`.
@@ -319,15 +321,31 @@ fn lowest_pair(ee: &Tensor, first: usize, k: &Kinematic) -> Result<Tensor> {
     (low - (soft * TAU)?)?.reshape((b, t))
 }
 
-/// The ground term: both of the animal's pairs of paws against the human's feet, `(batch,
-/// frames)` masked mean of squared differences in body heights.
-fn ground(eh: &Tensor, ea: &Tensor, mask: &Tensor, batch: &Batch) -> Result<Tensor> {
+/// The root's height over its rest height, per frame: normalised features `x` `(batch,
+/// frames, J+1, 6)` → `(batch, frames)` (1 standing tall, lower crouching or lying).
+fn root_rise(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let (b, t, s, _) = x.dims4()?;
+    let y = x
+        .narrow(2, s - 1, 1)?
+        .narrow(3, 1, 1)?
+        .broadcast_mul(&k.std.narrow(0, s - 1, 1)?.narrow(1, 1, 1)?)?
+        .broadcast_add(&k.mean.narrow(0, s - 1, 1)?.narrow(1, 1, 1)?)?;
+    y.reshape((b, t))? / k.root_height
+}
+
+/// The ground term: both of the animal's pairs of paws against the human's feet (heights over
+/// rest clearance ÷ body height), and the animal's root rise against the human's, `(batch,
+/// frames)` masked mean of squared differences. The paws alone can be met by lying flat; the
+/// rise keeps a standing human's animal standing.
+fn ground(eh: &Tensor, ea: &Tensor, fake: &Tensor, batch: &Batch) -> Result<Tensor> {
     let feet = lowest_pair(eh, 0, &batch.human_fk)?.detach();
+    let rise_h = root_rise(&batch.human.x, &batch.human_fk)?.detach();
     let hind = lowest_pair(ea, 0, &batch.species_fk)?;
     let front = lowest_pair(ea, 3, &batch.species_fk)?;
-    let pairs = Tensor::stack(&[hind, front], 2)?;
-    let target = Tensor::stack(&[&feet, &feet], 2)?;
-    masked_mse(&pairs, &target, mask)
+    let rise_a = root_rise(fake, &batch.species_fk)?;
+    let got = Tensor::stack(&[hind, front, rise_a], 2)?;
+    let target = Tensor::stack(&[&feet, &feet, &rise_h], 2)?;
+    masked_mse(&got, &target, &batch.human.mask)
 }
 
 impl Network {
@@ -377,7 +395,7 @@ impl Network {
             Tensor::zeros((), ee.dtype(), ee.device())?
         };
         let ground = if cfg.lambda_ground > 0.0 {
-            ground(&eh, &ea, mask, batch)?
+            ground(&eh, &ea, &fake, batch)?
         } else {
             Tensor::zeros((), ee.dtype(), ee.device())?
         };

@@ -47,6 +47,7 @@ pub fn kinematic(name: &str) -> crate::error::Result<(Kinematic, usize, [usize; 
         end_effectors: Tensor::from_vec(ee, 5, &dev).map_err(ce)?,
         clearance: Tensor::zeros(5, DType::F32, &dev).map_err(ce)?,
         height: 1.0,
+        root_height: 1.0,
         mean: Tensor::zeros((j + 1, 6), DType::F32, &dev).map_err(ce)?,
         std: Tensor::ones((j + 1, 6), DType::F32, &dev).map_err(ce)?,
     };

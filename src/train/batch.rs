@@ -158,6 +158,7 @@ pub fn kinematic(
         end_effectors: Tensor::from_vec(ee.clone(), ee.len(), device).map_err(err)?,
         clearance: Tensor::from_vec(clearance, ee.len(), device).map_err(err)?,
         height,
+        root_height: rest[0].y - floor,
         mean: Tensor::from_vec(flat(mean), (j + 1, 6), device).map_err(err)?,
         std: Tensor::from_vec(flat(std), (j + 1, 6), device).map_err(err)?,
     })

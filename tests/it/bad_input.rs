@@ -90,6 +90,63 @@ fn nan_value() {
 }
 
 #[test]
+fn frame_counts_the_file_does_not_hold_allocate_nothing() {
+    for claim in ["2000000000", "18446744073709551615"] {
+        assert_rejected(
+            &GOOD.replace("Frames: 2", &format!("Frames: {claim}")),
+            20,
+            &format!("file ends after 2 of {claim} frames"),
+        );
+    }
+}
+
+#[test]
+fn extreme_numbers_are_rejected_with_their_line() {
+    assert_rejected(
+        &GOOD.replace("Frame Time: 0.033333", "Frame Time: 5e-324"),
+        18,
+        "Frame Time 5e-324 is inf frames per second",
+    );
+    assert_rejected(
+        &GOOD.replace("Frame Time: 0.033333", "Frame Time: 100"),
+        18,
+        "expected 0.0001 to 10 seconds a frame",
+    );
+    assert_rejected(
+        &GOOD.replace("OFFSET 0 10 0", "OFFSET 0 1e308 0"),
+        8,
+        "OFFSET value: '1e308' is out of range",
+    );
+    assert_rejected(
+        &GOOD.replace("0 90 0 0 0 0 10", "0 1e300 0 0 0 0 10"),
+        19,
+        "value 2 of frame 1 '1e300' is out of range",
+    );
+}
+
+#[test]
+fn nesting_and_joint_count_have_limits() {
+    let deep = 300;
+    let mut bvh = String::from(
+        "HIERARCHY\nROOT J0\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n",
+    );
+    for i in 1..deep {
+        bvh.push_str(&format!("JOINT J{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n"));
+    }
+    bvh.push_str(&"}\n".repeat(deep));
+    bvh.push_str("MOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n");
+    assert_rejected(&bvh, 6 + 4 * 255, "joints nested deeper than 256 levels");
+    let mut wide = String::from(
+        "HIERARCHY\nROOT R\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n",
+    );
+    for i in 1..=2048 {
+        wide.push_str(&format!("JOINT J{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n}}\n"));
+    }
+    wide.push_str("}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n");
+    assert_rejected(&wide, 5 + 5 * 2047 + 1, "more than 2048 joints");
+}
+
+#[test]
 fn zero_frames() {
     assert_rejected(&GOOD.replace("Frames: 2", "Frames: 0"), 17, "Frames: 0");
 }

@@ -293,7 +293,6 @@ fn a_failing_task_spares_the_others_and_exits_1() {
         return;
     }
     let dir = scratch();
-    write(dir.path(), "broken.bvh", "HIERARCHY\nROOT Hips\n{\n");
     let jobs = write(
         dir.path(),
         "jobs.toml",
@@ -307,24 +306,71 @@ prompts = ["a dog walks"]
 species = ["dog"]
 [[job]]
 name = "bad"
-human_motion = "broken.bvh"
 prompts = ["a dog walks"]
 species = ["dog", "fox"]
 "#,
     );
     let out = dir.path().join("out");
-    let r = batch(&jobs, &out, &[]);
-    assert_eq!(r.status.code(), Some(1), "{}", text(&r));
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(
-        err.contains("task bad/fox/a-dog-walks-s0 failed") && err.contains("broken.bvh"),
-        "{err}"
-    );
-    let m = Manifest::read(&out.join("manifest.json")).unwrap();
-    let status: Vec<_> = m.tasks.iter().map(|t| format!("{:?}", t.status)).collect();
-    assert_eq!(status, ["Done", "Failed", "Failed"]);
-    assert!(out.join("good/dog/a-dog-walks-s0.glb").is_file());
-    assert!(!out.join("bad").exists());
+    // A folder where a task's file goes: that task cannot write its output.
+    for s in ["dog", "fox"] {
+        std::fs::create_dir_all(out.join(format!("bad/{s}/a-dog-walks-s0.glb"))).unwrap();
+    }
+    for progress in ["auto", "none"] {
+        let r = batch(&jobs, &out, &["--progress", progress, "--force"]);
+        assert_eq!(r.status.code(), Some(1), "{}", text(&r));
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            err.contains("task bad/fox/a-dog-walks-s0 failed"),
+            "{progress}: {err}"
+        );
+        let m = Manifest::read(&out.join("manifest.json")).unwrap();
+        let status: Vec<_> = m.tasks.iter().map(|t| format!("{:?}", t.status)).collect();
+        assert_eq!(status, ["Done", "Failed", "Failed"]);
+        assert!(out.join("good/dog/a-dog-walks-s0.glb").is_file());
+    }
+}
+
+#[test]
+fn bad_human_motion_files_stop_the_run_before_anything_is_written() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    write(dir.path(), "broken.bvh", "HIERARCHY\nROOT Hips\n{\n");
+    let mut npy = b"\x93NUMPY\x01\x00".to_vec();
+    npy.extend_from_slice(b"garbage");
+    std::fs::write(dir.path().join("garbage.npy"), npy).unwrap();
+    let nan: Vec<f32> = (0..10 * 22 * 3)
+        .map(|i| {
+            if i == 100 {
+                f32::NAN
+            } else {
+                (i % 7) as f32 * 0.1
+            }
+        })
+        .collect();
+    omg::io::npy::write_f32(&dir.path().join("nan.npy"), &[10, 22, 3], &nan).unwrap();
+    for (file, want) in [
+        ("broken.bvh", "broken.bvh"),
+        ("garbage.npy", "garbage.npy"),
+        ("nan.npy", "nan.npy: frame 1 joint"),
+    ] {
+        let jobs = write(
+            dir.path(),
+            "jobs.toml",
+            &format!(
+                "[defaults]\nseconds = 1\n[[job]]\nname = 'good'\nprompts = ['a dog walks']\n\
+                 species = ['dog']\n[[job]]\nname = 'bad'\nhuman_motion = '{file}'\n\
+                 prompts = ['a dog walks']\nspecies = ['dog']\n"
+            ),
+        );
+        let out = dir.path().join(format!("out-{file}"));
+        let r = batch(&jobs, &out, &["--progress", "none"]);
+        assert_eq!(r.status.code(), Some(2), "{file}: {}", text(&r));
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(want), "{file}: want {want:?}: {err}");
+        assert!(!out.exists(), "{file}: wrote output");
+    }
 }
 
 #[test]
@@ -487,6 +533,89 @@ fn bad_generate_flags_name_the_flag_and_write_nothing() {
 }
 
 #[test]
+fn every_allowed_duration_generates_its_frames() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    // A three-frame human capture (0.15 s at 20 fps): too short to blend into its repeats.
+    let pose: [[f32; 3]; 22] = [
+        [0.0, 0.9, 0.0],
+        [0.1, 0.8, 0.0],
+        [-0.1, 0.8, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.1, 0.45, 0.0],
+        [-0.1, 0.45, 0.0],
+        [0.0, 1.1, 0.0],
+        [0.1, 0.08, 0.0],
+        [-0.1, 0.08, 0.0],
+        [0.0, 1.2, 0.0],
+        [0.1, 0.02, 0.1],
+        [-0.1, 0.02, 0.1],
+        [0.0, 1.4, 0.0],
+        [0.08, 1.35, 0.0],
+        [-0.08, 1.35, 0.0],
+        [0.0, 1.55, 0.0],
+        [0.18, 1.38, 0.0],
+        [-0.18, 1.38, 0.0],
+        [0.45, 1.38, 0.0],
+        [-0.45, 1.38, 0.0],
+        [0.7, 1.38, 0.0],
+        [-0.7, 1.38, 0.0],
+    ];
+    let values: Vec<f32> = (0..3)
+        .flat_map(|t| {
+            pose.iter()
+                .flat_map(move |p| [p[0], p[1], p[2] + 0.05 * t as f32])
+        })
+        .collect();
+    let npy = dir.path().join("three.npy");
+    omg::io::npy::write_f32(&npy, &[3, 22, 3], &values).unwrap();
+    let sources: [&[&str]; 3] = [
+        &[],
+        &["--text-only"],
+        &["--human-motion", npy.to_str().unwrap()],
+    ];
+    for (i, source) in sources.iter().enumerate() {
+        for (seconds, fps, frames) in [
+            ("0.1", "1", 1),
+            ("0.1", "30", 3),
+            ("1", "1", 1),
+            ("2.5", "24", 60),
+        ] {
+            let out = dir.path().join(format!("out{i}-{seconds}-{fps}"));
+            let args = [
+                &[
+                    "generate",
+                    "a dog waves its paw",
+                    "--species",
+                    "dog",
+                    "--formats",
+                    "bvh",
+                ][..],
+                &[
+                    "--seconds",
+                    seconds,
+                    "--fps",
+                    fps,
+                    "-o",
+                    out.to_str().unwrap(),
+                ],
+                source,
+            ]
+            .concat();
+            let r = omg(&args);
+            assert!(r.status.success(), "{args:?}: {}", text(&r));
+            let m = Manifest::read(&out.join("manifest.json")).unwrap();
+            assert_eq!(m.tasks[0].frames, frames, "{args:?}");
+            let bvh = omg::io::bvh::read(&out.join(&m.tasks[0].files[0].path), Default::default())
+                .unwrap();
+            assert_eq!(bvh.clip.frames(), frames, "{args:?}");
+        }
+    }
+}
+
+#[test]
 fn human_motion_files_drive_the_animal() {
     let Some(data) = data_dir() else { return };
     if !have_text_model() {
@@ -592,12 +721,14 @@ fn human_motion_files_drive_the_animal() {
         &[odd.to_str().unwrap(), "-o", out.to_str().unwrap()],
     ]
     .concat());
-    assert_eq!(r.status.code(), Some(1), "{}", text(&r));
+    // Bad input: refused before anything runs or is written.
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
     assert!(
         String::from_utf8_lossy(&r.stderr).contains("--joint-map"),
         "{}",
         text(&r)
     );
+    assert!(!out.exists());
 }
 
 #[test]

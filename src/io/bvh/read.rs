@@ -14,6 +14,22 @@ use crate::motion::rotation::{Axis, EulerOrder};
 use crate::motion::skeleton::{Joint, JointId, Skeleton};
 use crate::motion::Clip;
 
+/// Most joints a BVH file may have (real rigs, fingers and face included, stay far below).
+pub const MAX_JOINTS: usize = 2048;
+
+/// Deepest JOINT nesting a BVH file may have, root included.
+pub const MAX_DEPTH: usize = 256;
+
+/// Largest magnitude of a number in a BVH file (offsets, channel values): beyond it the
+/// positions of a long chain overflow.
+pub const MAX_MAGNITUDE: f64 = 1e9;
+
+/// Fastest frame rate a BVH file may give (`1 / Frame Time`), frames per second.
+pub const MAX_FILE_FPS: f64 = 10_000.0;
+
+/// Slowest frame rate a BVH file may give, frames per second.
+pub const MIN_FILE_FPS: f64 = 0.1;
+
 /// How position channels of non-root joints that move are treated.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ReadOptions {
@@ -166,8 +182,17 @@ impl<'a> Parser<'a> {
         ))
     }
 
-    /// Parses `NAME { ... }` after ROOT or JOINT.
-    fn joint(&mut self, line: usize, parent: Option<usize>) -> Result<()> {
+    /// Parses `NAME { ... }` after ROOT or JOINT, `depth` levels below the root (0 for it).
+    fn joint(&mut self, line: usize, parent: Option<usize>, depth: usize) -> Result<()> {
+        if depth >= MAX_DEPTH {
+            return Err(self.err(
+                line,
+                format!("joints nested deeper than {MAX_DEPTH} levels (the limit)"),
+            ));
+        }
+        if self.joints.len() >= MAX_JOINTS {
+            return Err(self.err(line, format!("more than {MAX_JOINTS} joints (the limit)")));
+        }
         let name_parts = self.lex.rest_of_line();
         if name_parts.is_empty() {
             return Err(self.err(line, "expected a joint name after ROOT/JOINT"));
@@ -218,7 +243,7 @@ impl<'a> Parser<'a> {
         loop {
             let (l, t) = self.token("JOINT, End Site or '}'")?;
             match t {
-                "JOINT" => self.joint(l, Some(index))?,
+                "JOINT" => self.joint(l, Some(index), depth + 1)?,
                 "End" => {
                     let site = self.lex.rest_of_line();
                     if site != ["Site"] {
@@ -242,10 +267,20 @@ impl<'a> Parser<'a> {
     }
 }
 
+/// `v` as a person would write it: scientific notation when very small or very large.
+fn short(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// Parses `token` as a finite number.
 fn parse_finite(token: &str) -> std::result::Result<f64, &'static str> {
     match token.parse::<f64>() {
-        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) if v.is_finite() && v.abs() <= MAX_MAGNITUDE => Ok(v),
+        Ok(v) if v.is_finite() => Err("is out of range (at most 1e9 in magnitude)"),
         Ok(_) => Err("is not a finite number"),
         Err(_) => Err("is not a number"),
     }
@@ -291,7 +326,7 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
         ));
     }
     let line = p.expect("ROOT")?;
-    p.joint(line, None)?;
+    p.joint(line, None, 0)?;
     let (line, t) = p.token("MOTION")?;
     match t {
         "MOTION" => {}
@@ -321,12 +356,27 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
             format!("Frame Time {frame_time} (expected a positive number of seconds)"),
         ));
     }
+    if !(MIN_FILE_FPS..=MAX_FILE_FPS).contains(&(1.0 / frame_time)) {
+        return Err(p.err(
+            tline,
+            format!(
+                "Frame Time {} is {} frames per second (expected {} to {} seconds a frame, \
+                 {MIN_FILE_FPS} to {MAX_FILE_FPS} fps)",
+                short(frame_time),
+                short(1.0 / frame_time),
+                1.0 / MAX_FILE_FPS,
+                1.0 / MIN_FILE_FPS
+            ),
+        ));
+    }
     let rest = p.lex.rest_of_line();
     if let Some(extra) = rest.first() {
         return Err(p.err(tline, format!("unexpected '{extra}' after Frame Time")));
     }
     let width: usize = p.joints.iter().map(|j| j.channels.len()).sum();
-    let mut values = Vec::with_capacity(frames * width);
+    // Room for what the file can hold (a value takes at least two bytes), not for what its
+    // header claims.
+    let mut values = Vec::with_capacity(frames.saturating_mul(width).min(text.len() / 2 + 1));
     let mut read = 0usize;
     let mut last_line = p.lex.line;
     for (line, text) in p.lex.remaining_lines() {
