@@ -113,6 +113,17 @@ pub struct JobFile {
     pub tasks: Vec<Task>,
 }
 
+/// Most tasks a job file may expand to, unless `OMG_MAX_TASKS` says otherwise.
+pub const MAX_TASKS: usize = 1_000_000;
+
+/// The task limit: `OMG_MAX_TASKS` when it is a whole number, else [`MAX_TASKS`].
+pub fn max_tasks() -> usize {
+    std::env::var("OMG_MAX_TASKS")
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(MAX_TASKS)
+}
+
 /// A spanned TOML value as a [`Given`] one.
 fn given<T: Clone>(v: &Option<Spanned<T>>) -> Option<Given<T>> {
     v.as_ref()
@@ -223,6 +234,18 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
         }
         let species = job_species(j, registry, &at)?;
         let prompts = job_prompts(j, &at)?;
+        let count = prompts.len() * species.len() * settings.seeds.len();
+        if tasks.len() + count > max_tasks() {
+            return Err(at(
+                j.name.span().start,
+                format!(
+                    "job '{name}' brings the file to {} tasks, over the limit of {} (split the \
+                     job file, or raise the limit with OMG_MAX_TASKS)",
+                    tasks.len() + count,
+                    max_tasks()
+                ),
+            ));
+        }
         let slugs =
             slug::slugs(&prompts).map_err(|(i, m)| at(j.prompts.get_ref()[i].span().start, m))?;
         for (prompt, slug) in prompts.iter().zip(&slugs) {

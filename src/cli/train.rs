@@ -48,6 +48,12 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     if let Some(d) = args.data.clone() {
         cfg.dataset = d;
     }
+    if let Err((key, message)) = cfg.check() {
+        anyhow::bail!(
+            "{}: {key} {message} (with the command line's overrides)",
+            args.config.display()
+        );
+    }
     if !args.evaluate_only {
         train_run(&cfg, &args)?;
     }

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::model::autoencoder::POOL;
 use crate::model::ModelConfig;
 
 /// Everything a training run needs.
@@ -164,17 +165,136 @@ impl TrainConfig {
                 Error::invalid(path, format!("[model]: {}", e.message()))
             })?;
         }
-        if cfg.batch == 0 || cfg.steps == 0 || cfg.lr.is_nan() || cfg.lr <= 0.0 {
-            return Err(Error::invalid(path, "steps, batch and lr must be positive"));
-        }
-        if !(40..=196).contains(&cfg.crop_frames) {
-            return Err(Error::invalid(
-                path,
-                format!("crop_frames {} (expected 40 to 196)", cfg.crop_frames),
-            ));
-        }
+        cfg.check().map_err(|(key, message)| {
+            Error::parse(path, line_of_key(&text, key), format!("{key} {message}"))
+        })?;
         Ok(cfg)
     }
+
+    /// Checks every setting; on failure the key and what is wrong with it.
+    pub fn check(&self) -> std::result::Result<(), (&'static str, String)> {
+        let m = &self.model;
+        let positive = [
+            ("steps", self.steps),
+            ("batch", self.batch),
+            ("log_every", self.log_every),
+            ("checkpoint_every", self.checkpoint_every),
+            ("joint_dim", m.joint_dim),
+            ("temporal_dim", m.temporal_dim),
+            ("latent_dim", m.latent_dim),
+            ("layers", m.layers),
+            ("joint_heads", m.joint_heads),
+            ("temporal_heads", m.temporal_heads),
+            ("decoder_dim", m.decoder_dim),
+            ("decoder_heads", m.decoder_heads),
+            ("decoder_layers", m.decoder_layers),
+        ];
+        for (key, v) in positive {
+            if v == 0 {
+                return Err((key, "= 0 (expected at least 1)".into()));
+            }
+        }
+        for (key, dim, heads) in [
+            ("joint_dim", m.joint_dim, m.joint_heads),
+            ("temporal_dim", m.temporal_dim, m.temporal_heads),
+            ("decoder_dim", m.decoder_dim, m.decoder_heads),
+        ] {
+            if dim % heads != 0 {
+                return Err((
+                    key,
+                    format!("= {dim} is not a multiple of its {heads} heads"),
+                ));
+            }
+        }
+        if !(40..=196).contains(&self.crop_frames) {
+            return Err((
+                "crop_frames",
+                format!("= {} (expected 40 to 196)", self.crop_frames),
+            ));
+        }
+        if m.max_frames % POOL != 0 || m.max_frames < self.crop_frames {
+            return Err((
+                "max_frames",
+                format!(
+                    "= {} (expected a multiple of {POOL}, at least crop_frames {})",
+                    m.max_frames, self.crop_frames
+                ),
+            ));
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return Err(("lr", format!("= {} (expected a positive number)", self.lr)));
+        }
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
+            let wd = self.weight_decay;
+            return Err(("weight_decay", format!("= {wd} (expected 0 or more)")));
+        }
+        if !(0.0..1.0).contains(&self.ema_decay) {
+            let e = self.ema_decay;
+            return Err(("ema_decay", format!("= {e} (expected 0 to below 1)")));
+        }
+        for (key, v) in [
+            ("lambda_clip", m.lambda_clip),
+            ("lambda_trec", m.lambda_trec),
+            ("lambda_cons", m.lambda_cons),
+            ("lambda_clip_swap", m.lambda_clip_swap),
+            ("lambda_ee", m.lambda_ee),
+            ("lambda_ee_pos", m.lambda_ee_pos),
+            ("lambda_ground", m.lambda_ground),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((key, format!("= {v} (expected 0 or more)")));
+            }
+        }
+        let need = self.memory_estimate();
+        if let Some(have) = available_memory() {
+            if need > have {
+                return Err((
+                    "batch",
+                    format!(
+                        "= {} × crop_frames {} needs about {:.1} GB of memory and this machine \
+                         has {:.1} GB available (lower batch or crop_frames)",
+                        self.batch,
+                        self.crop_frames,
+                        need / 1e9,
+                        have / 1e9
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Peak memory of a training run, bytes: 0.25 GB plus 0.42 MB per window frame at the
+    /// default widths (measured on this project's machine: 538 MB at batch 8, 1.50 GB at batch
+    /// 32, 96 frames), scaled by the joint width × layers against the default's.
+    pub fn memory_estimate(&self) -> f64 {
+        let m = &self.model;
+        let width = (m.joint_dim * m.layers) as f64 / 16.0;
+        let temporal = (m.temporal_dim as f64 / 96.0).max(1.0);
+        let frames = self.batch as f64 * self.crop_frames as f64;
+        0.25e9 + frames * 0.42e6 * width.max(1.0) * temporal.sqrt()
+    }
+}
+
+/// Memory the system can give a new process, bytes (`MemAvailable` in `/proc/meminfo`;
+/// `None` where that is not readable).
+fn available_memory() -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// The 1-based line of the first `key = …` in `text` (1 when the key is not in the file: the
+/// value came from the preset).
+fn line_of_key(text: &str, key: &str) -> usize {
+    text.lines()
+        .position(|l| {
+            l.trim_start()
+                .strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+        })
+        .map_or(1, |i| i + 1)
 }
 
 #[cfg(test)]
@@ -207,5 +327,33 @@ mod tests {
         assert_eq!(cfg.model.lambda_ee_pos, 0.0);
         let on = load("preset = \"default\"\n[model]\nlambda_ee_pos = 30.0\n").unwrap();
         assert_eq!(on.model.lambda_ee_pos, 30.0);
+    }
+
+    #[test]
+    fn every_setting_is_checked_with_its_line() {
+        let cases = [
+            ("log_every = 0\n", 2, "log_every = 0 (expected at least 1)"),
+            ("checkpoint_every = 0\n", 2, "checkpoint_every = 0"),
+            ("[model]\njoint_heads = 0\n", 3, "joint_heads = 0"),
+            (
+                "[model]\ntemporal_dim = 98\n",
+                3,
+                "temporal_dim = 98 is not a multiple of its 4 heads",
+            ),
+            ("batch = 1000000000\n", 2, "needs about"),
+            ("lr = -1\n", 2, "lr = -1"),
+            ("ema_decay = 1.5\n", 2, "ema_decay = 1.5"),
+            ("[model]\nlambda_ee = -3\n", 3, "lambda_ee = -3"),
+        ];
+        for (extra, line, want) in cases {
+            let err = load(&format!("preset = \"default\"\n{extra}"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains(&format!("c.toml:{line}:")) && err.contains(want),
+                "{extra}: {err}"
+            );
+        }
+        assert!(TrainConfig::preset("default").unwrap().check().is_ok());
     }
 }

@@ -331,6 +331,32 @@ species = ["dog", "fox"]
 }
 
 #[test]
+fn a_job_file_past_the_task_limit_is_refused_before_it_expands() {
+    let dir = scratch();
+    let jobs = write(
+        dir.path(),
+        "many.toml",
+        "[[job]]\nname = 'a'\nprompts = ['a dog walks', 'a dog runs']\nspecies = ['dog', 'fox']\n\
+         seeds = [0, 1, 2]\n",
+    );
+    let run = |limit: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_omg"))
+            .env("OMG_MAX_TASKS", limit)
+            .args(["batch", jobs.to_str().unwrap(), "--dry-run"])
+            .output()
+            .unwrap()
+    };
+    let r = run("10");
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("many.toml:2:8: job 'a' brings the file to 12 tasks, over the limit of 10"),
+        "{err}"
+    );
+    assert!(run("12").status.success());
+}
+
+#[test]
 fn bad_human_motion_files_stop_the_run_before_anything_is_written() {
     if !have_text_model() {
         return;
