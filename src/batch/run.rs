@@ -166,6 +166,8 @@ pub fn run(
         skipped,
     });
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    // Temporary files of an earlier run that was killed mid-write.
+    crate::io::atomic::remove_stale(&opts.out);
     let running = Running {
         tasks: &tasks,
         embeddings: embed_texts(&pending, &inputs.texts, opts)?,

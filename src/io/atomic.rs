@@ -37,3 +37,76 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         Error::io(path, e)
     })
 }
+
+/// Whether `name` is one of [`write_atomic`]'s temporary files, `.NAME.tmp-PID-N`; its PID.
+fn temp_pid(name: &str) -> Option<u32> {
+    let rest = name.strip_prefix('.')?;
+    let (_, tail) = rest.rsplit_once(".tmp-")?;
+    let (pid, n) = tail.split_once('-')?;
+    n.parse::<u64>().ok()?;
+    pid.parse().ok()
+}
+
+/// Removes the temporary files [`write_atomic`] left anywhere under `dir` when its process was
+/// killed: those whose process no longer runs, as `/proc` tells (where there is no `/proc`,
+/// nothing is removed, so a live writer never loses its file). Symbolic links are not followed.
+/// Returns how many were removed.
+pub fn remove_stale(dir: &Path) -> usize {
+    if !Path::new("/proc/self").exists() {
+        return 0;
+    }
+    let mut removed = 0;
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let Ok(kind) = entry.file_type() else {
+                continue;
+            };
+            let path = entry.path();
+            if kind.is_dir() {
+                stack.push(path);
+            } else if kind.is_file() {
+                let name = entry.file_name();
+                let Some(pid) = temp_pid(&name.to_string_lossy()) else {
+                    continue;
+                };
+                let alive = Path::new("/proc").join(pid.to_string()).exists();
+                if !alive && std::fs::remove_file(&path).is_ok() {
+                    removed += 1;
+                }
+            }
+        }
+    }
+    removed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stale_temp_files_go_and_live_ones_stay() {
+        let dir = tempfile::tempdir().unwrap();
+        let sub = dir.path().join("job/dog");
+        std::fs::create_dir_all(&sub).unwrap();
+        // PID 4194304 is above Linux's pid_max, so no process has it.
+        let dead = sub.join(".a-dog-walks-s0.glb.tmp-4194304-7");
+        let live = sub.join(format!(".a-dog-walks-s0.bvh.tmp-{}-0", std::process::id()));
+        let other = sub.join(".hidden.tmp-notes");
+        for p in [&dead, &live, &other] {
+            std::fs::write(p, b"x").unwrap();
+        }
+        let removed = remove_stale(dir.path());
+        if Path::new("/proc/self").exists() {
+            assert_eq!(removed, 1);
+            assert!(!dead.exists());
+        }
+        assert!(live.exists() && other.exists());
+        assert_eq!(temp_pid(".x.usda.tmp-12-3"), Some(12));
+        assert_eq!(temp_pid("x.usda.tmp-12-3"), None);
+        assert_eq!(temp_pid(".x.tmp-12"), None);
+    }
+}

@@ -331,6 +331,30 @@ species = ["dog", "fox"]
 }
 
 #[test]
+fn a_run_removes_the_temp_files_a_killed_run_left() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let jobs = write(
+        dir.path(),
+        "jobs.toml",
+        "[defaults]\nseconds = 1\nformats = ['bvh']\n[[job]]\nname = 'a'\nprompts = ['a dog walks']\nspecies = ['dog']\n",
+    );
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(out.join("a/dog")).unwrap();
+    // As `write_atomic` names them; PID 4194304 is above Linux's pid_max, so it is not running.
+    let stale = out.join("a/dog/.a-dog-walks-s0.bvh.tmp-4194304-0");
+    std::fs::write(&stale, b"half a file").unwrap();
+    let r = batch(&jobs, &out, &[]);
+    assert!(r.status.success(), "{}", text(&r));
+    if std::path::Path::new("/proc/self").exists() {
+        assert!(!stale.exists());
+    }
+    assert!(out.join("a/dog/a-dog-walks-s0.bvh").is_file());
+}
+
+#[test]
 fn a_job_file_past_the_task_limit_is_refused_before_it_expands() {
     let dir = scratch();
     let jobs = write(
