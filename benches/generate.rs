@@ -144,6 +144,7 @@ fn main() {
                 text_model: Some(dir.clone()),
                 job_file: "bench.toml".into(),
                 joint_map: None,
+                allow_symlinks: false,
             };
             let marks: Mutex<(Option<Instant>, Option<Instant>)> = Mutex::new((None, None));
             let report = |e: &Event| {

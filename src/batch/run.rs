@@ -46,6 +46,9 @@ pub struct Options {
     pub job_file: String,
     /// Joint names of human motion files, ours → theirs, if not a built-in rig's.
     pub joint_map: Option<std::collections::BTreeMap<String, String>>,
+    /// Write through symbolic links found inside `out` (refused otherwise: they could send
+    /// files outside it).
+    pub allow_symlinks: bool,
 }
 
 /// A progress event, one JSON line each with `--progress json`.
@@ -165,6 +168,9 @@ pub fn run(
         tasks: tasks.len(),
         skipped,
     });
+    if !opts.allow_symlinks {
+        refuse_links(&opts.out)?;
+    }
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     // Temporary files of an earlier run that was killed mid-write.
     crate::io::atomic::remove_stale(&opts.out);
@@ -214,6 +220,39 @@ pub fn run(
         manifest,
     });
     Ok(summary)
+}
+
+/// An error naming the first symbolic link found anywhere inside `out` (`out` itself may be
+/// one: a farm's mount point often is).
+fn refuse_links(out: &Path) -> Result<()> {
+    let mut stack = vec![out.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut entries: Vec<_> = entries.flatten().collect();
+        entries.sort_by_key(|e| e.file_name());
+        for entry in entries {
+            let Ok(kind) = entry.file_type() else {
+                continue;
+            };
+            let path = entry.path();
+            if kind.is_symlink() {
+                let target = std::fs::read_link(&path)
+                    .map_or_else(|_| "?".into(), |t| t.display().to_string());
+                return Err(Error::Argument(format!(
+                    "{} is a symbolic link (to {target}) inside the output folder: files written \
+                     through it could land outside {}; remove it, or pass --allow-symlinks",
+                    path.display(),
+                    out.display()
+                )));
+            }
+            if kind.is_dir() {
+                stack.push(path);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The records of an earlier run into the same folder: its manifest, then its journal (a killed

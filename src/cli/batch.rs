@@ -42,6 +42,10 @@ pub struct BatchArgs {
     /// The text model folder (default: OMG_TEXT_MODEL, then where scripts/setup.sh installs it).
     #[arg(long)]
     text_model: Option<PathBuf>,
+    /// Write through symbolic links inside the output folder (refused by default: they could
+    /// send files outside it).
+    #[arg(long)]
+    allow_symlinks: bool,
     /// Write each task's contact sheet (.png) and moving thumbnail (.gif) beside its files, and
     /// the dailies page index.html at the output root (as `previews = true` in the job file).
     #[arg(long)]
@@ -100,6 +104,7 @@ pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
         text_model: args.text_model.clone(),
         job_file: args.job_file.display().to_string(),
         joint_map: None,
+        allow_symlinks: args.allow_symlinks,
     };
     let summary = execute(&file, &registry, &opts, args.progress)?;
     Ok(exit_code(&summary))

@@ -77,6 +77,9 @@ pub struct GenerateArgs {
     /// Redo the files even if they are already there.
     #[arg(long)]
     force: bool,
+    /// Write through symbolic links inside the output folder (refused by default).
+    #[arg(long)]
+    allow_symlinks: bool,
 }
 
 /// Runs `omg generate`.
@@ -146,6 +149,7 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         text_model: args.text_model.clone(),
         job_file: "<command line>".into(),
         joint_map,
+        allow_symlinks: args.allow_symlinks,
     };
     let summary = execute(&file, &registry, &opts, args.progress)?;
     if args.progress != Progress::Json {

@@ -354,6 +354,41 @@ fn a_run_removes_the_temp_files_a_killed_run_left() {
     assert!(out.join("a/dog/a-dog-walks-s0.bvh").is_file());
 }
 
+#[cfg(unix)]
+#[test]
+fn symbolic_links_inside_the_output_folder_are_refused_unless_allowed() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let jobs = write(
+        dir.path(),
+        "jobs.toml",
+        "[defaults]\nseconds = 1\nformats = ['bvh']\n[[job]]\nname = 'a'\nprompts = ['a dog walks']\nspecies = ['dog']\n",
+    );
+    let out = dir.path().join("out");
+    let outside = dir.path().join("outside");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    std::os::unix::fs::symlink(&outside, out.join("a")).unwrap();
+    let r = batch(&jobs, &out, &[]);
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("is a symbolic link") && err.contains("--allow-symlinks"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_dir(&outside).unwrap().count(),
+        0,
+        "wrote through the link"
+    );
+    assert!(!out.join("manifest.json").exists());
+    let r = batch(&jobs, &out, &["--allow-symlinks"]);
+    assert!(r.status.success(), "{}", text(&r));
+    assert!(outside.join("dog/a-dog-walks-s0.bvh").is_file());
+}
+
 #[test]
 fn a_job_file_past_the_task_limit_is_refused_before_it_expands() {
     let dir = scratch();
