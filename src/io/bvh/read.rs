@@ -373,10 +373,17 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
     if let Some(extra) = rest.first() {
         return Err(p.err(tline, format!("unexpected '{extra}' after Frame Time")));
     }
+    let values = frame_values(&mut p, frames, text.len())?;
+    build(p.joints, &values, frames, frame_time, path, options)
+}
+
+/// The values of the `frames` frame lines after `Frame Time`, one per channel each, checked;
+/// `text_len` is the file's length in bytes, which bounds what it can hold.
+fn frame_values(p: &mut Parser, frames: usize, text_len: usize) -> Result<Vec<f64>> {
     let width: usize = p.joints.iter().map(|j| j.channels.len()).sum();
     // Room for what the file can hold (a value takes at least two bytes), not for what its
     // header claims.
-    let mut values = Vec::with_capacity(frames.saturating_mul(width).min(text.len() / 2 + 1));
+    let mut values = Vec::with_capacity(frames.saturating_mul(width).min(text_len / 2 + 1));
     let mut read = 0usize;
     let mut last_line = p.lex.line;
     for (line, text) in p.lex.remaining_lines() {
@@ -415,7 +422,7 @@ pub fn parse(text: &str, path: &Path, options: ReadOptions) -> Result<BvhFile> {
             format!("file ends after {read} of {frames} frames (truncated file?)"),
         ));
     }
-    build(p.joints, &values, frames, frame_time, path, options)
+    Ok(values)
 }
 
 /// Turns parsed joints and frame values into the data model.
