@@ -97,6 +97,11 @@ impl<T> Given<T> {
     pub fn new(value: T, at: Origin) -> Given<T> {
         Given { value, at }
     }
+
+    /// `value` given on the command line.
+    pub fn flag(value: T) -> Given<T> {
+        Given::new(value, Origin::Flag)
+    }
 }
 
 /// One layer of settings, every field optional: a job file's table or the command line. Paths

@@ -11,7 +11,7 @@ use clap::{Args, ValueEnum};
 
 use omg::batch::jobs::{self, JobFile};
 use omg::batch::run::{self, Event, Options, Summary};
-use omg::batch::settings::{Given, Layer, Origin};
+use omg::batch::settings::{Given, Layer};
 use omg::batch::shard::{self, Shard};
 use omg::species;
 
@@ -73,7 +73,7 @@ pub fn default_jobs() -> usize {
 pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
     let registry = species::builtin()?;
     let overrides = Layer {
-        previews: args.previews.then(|| Given::new(true, Origin::Flag)),
+        previews: args.previews.then(|| Given::flag(true)),
         ..Layer::default()
     };
     let file = jobs::read(&args.job_file, &registry, &overrides)?;

@@ -9,7 +9,7 @@ use clap::Args;
 
 use omg::batch::jobs::{JobFile, Task};
 use omg::batch::run::{self, Options};
-use omg::batch::settings::{Given, Layer, Origin, TaskSettings};
+use omg::batch::settings::{Given, Layer, TaskSettings};
 use omg::batch::slug;
 use omg::error::Error;
 use omg::generate::human;
@@ -89,34 +89,18 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         bail!("{bad}");
     }
     let species = species::lookup(&args.species, &registry).map_err(anyhow::Error::msg)?;
-    let flag = |v| Some(Given::new(v, Origin::Flag));
     let given = Layer {
-        seconds: args.seconds.and_then(flag),
-        fps: args.fps.and_then(flag),
-        formats: args.formats.as_ref().map(|list| {
-            Given::new(
-                list.iter()
-                    .map(|f| Given::new(f.clone(), Origin::Flag))
-                    .collect(),
-                Origin::Flag,
-            )
-        }),
-        seeds: Some(Given::new(
-            vec![Given::new(args.seed, Origin::Flag)],
-            Origin::Flag,
-        )),
-        in_place: args.in_place.then(|| Given::new(true, Origin::Flag)),
-        clean_feet: args.no_clean_feet.then(|| Given::new(false, Origin::Flag)),
-        previews: args.previews.then(|| Given::new(true, Origin::Flag)),
-        checkpoint: args
-            .checkpoint
-            .clone()
-            .map(|c| Given::new(Some(c), Origin::Flag)),
-        human_motion: args
-            .human_motion
-            .clone()
-            .map(|p| Given::new(p, Origin::Flag)),
-        text_only: args.text_only.then(|| Given::new(true, Origin::Flag)),
+        seconds: args.seconds.map(Given::flag),
+        fps: args.fps.map(Given::flag),
+        formats: (args.formats.as_ref())
+            .map(|list| Given::flag(list.iter().cloned().map(Given::flag).collect())),
+        seeds: Some(Given::flag(vec![Given::flag(args.seed)])),
+        in_place: args.in_place.then(|| Given::flag(true)),
+        clean_feet: args.no_clean_feet.then(|| Given::flag(false)),
+        previews: args.previews.then(|| Given::flag(true)),
+        checkpoint: args.checkpoint.clone().map(|c| Given::flag(Some(c))),
+        human_motion: args.human_motion.clone().map(Given::flag),
+        text_only: args.text_only.then(|| Given::flag(true)),
     };
     let settings = TaskSettings::resolve(&[&given], &|_, m| Error::Argument(m))?;
     let joint_map = args
