@@ -14,6 +14,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
 use crate::generate::{self, human, Motion, Texts};
+use crate::io;
 use crate::motion::Clip;
 use crate::species::Species;
 use crate::text::cache::{self as text_cache, CachedEncoder};
@@ -173,7 +174,7 @@ pub fn run(
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     // Temporary files of an earlier run that was killed mid-write.
-    crate::io::atomic::remove_stale(&opts.out);
+    io::atomic::remove_stale(&opts.out);
     let running = Running {
         tasks: &tasks,
         embeddings: embed_texts(&pending, &inputs.texts, opts)?,
@@ -225,34 +226,19 @@ pub fn run(
 /// An error naming the first symbolic link found anywhere inside `out` (`out` itself may be
 /// one: a farm's mount point often is).
 fn refuse_links(out: &Path) -> Result<()> {
-    let mut stack = vec![out.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        let mut entries: Vec<_> = entries.flatten().collect();
-        entries.sort_by_key(|e| e.file_name());
-        for entry in entries {
-            let Ok(kind) = entry.file_type() else {
-                continue;
-            };
-            let path = entry.path();
-            if kind.is_symlink() {
-                let target = std::fs::read_link(&path)
-                    .map_or_else(|_| "?".into(), |t| t.display().to_string());
-                return Err(Error::Argument(format!(
-                    "{} is a symbolic link (to {target}) inside the output folder: files written \
-                     through it could land outside {}; remove it, or pass --allow-symlinks",
-                    path.display(),
-                    out.display()
-                )));
-            }
-            if kind.is_dir() {
-                stack.push(path);
-            }
-        }
-    }
-    Ok(())
+    let Some((path, _)) = io::atomic::tree(out)
+        .into_iter()
+        .find(|(_, kind)| kind.is_symlink())
+    else {
+        return Ok(());
+    };
+    let target = std::fs::read_link(&path).map_or_else(|_| "?".into(), |t| t.display().to_string());
+    Err(Error::Argument(format!(
+        "{} is a symbolic link (to {target}) inside the output folder: files written through it \
+         could land outside {}; remove it, or pass --allow-symlinks",
+        path.display(),
+        out.display()
+    )))
 }
 
 /// The records of an earlier run into the same folder: its manifest, then its journal (a killed

@@ -3,7 +3,7 @@
 //! A reader never sees a half-written file, and a failure leaves any previous file untouched.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::error::{Error, Result};
@@ -56,31 +56,44 @@ pub fn remove_stale(dir: &Path) -> usize {
         return 0;
     }
     let mut removed = 0;
+    for (path, kind) in tree(dir) {
+        let pid = path
+            .file_name()
+            .and_then(|n| temp_pid(&n.to_string_lossy()));
+        let Some(pid) = pid.filter(|_| kind.is_file()) else {
+            continue;
+        };
+        let alive = Path::new("/proc").join(pid.to_string()).exists();
+        if !alive && std::fs::remove_file(&path).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// Every entry below `dir` (not `dir` itself) with its type, in name order within each folder,
+/// folders before their contents; symbolic links are listed, never followed. Unreadable
+/// folders are skipped.
+pub fn tree(dir: &Path) -> Vec<(PathBuf, std::fs::FileType)> {
+    let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
         let Ok(entries) = std::fs::read_dir(&d) else {
             continue;
         };
-        for entry in entries.flatten() {
-            let Ok(kind) = entry.file_type() else {
-                continue;
-            };
-            let path = entry.path();
+        let mut entries: Vec<_> = entries
+            .flatten()
+            .filter_map(|e| Some((e.path(), e.file_type().ok()?)))
+            .collect();
+        entries.sort_by(|a, b| a.0.cmp(&b.0));
+        for (path, kind) in entries {
             if kind.is_dir() {
-                stack.push(path);
-            } else if kind.is_file() {
-                let name = entry.file_name();
-                let Some(pid) = temp_pid(&name.to_string_lossy()) else {
-                    continue;
-                };
-                let alive = Path::new("/proc").join(pid.to_string()).exists();
-                if !alive && std::fs::remove_file(&path).is_ok() {
-                    removed += 1;
-                }
+                stack.push(path.clone());
             }
+            out.push((path, kind));
         }
     }
-    removed
+    out
 }
 
 #[cfg(test)]
