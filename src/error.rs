@@ -61,17 +61,20 @@ pub enum Error {
     /// An argument is out of range or unsupported.
     #[error("{0}")]
     Argument(String),
-    /// A tensor operation failed: an internal error, with candle's own message kept.
-    #[error("tensor error: {0}")]
-    Tensor(String),
+    /// A tensor operation failed. Inputs are checked before they reach the network, so this is
+    /// an internal error (a bug in omg); candle's error is kept as the source.
+    #[error(
+        "internal error in the network (a bug in omg; please report it with the command): {0}"
+    )]
+    Tensor(#[source] candle_core::Error),
 }
 
 /// The library's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// Converts a candle error into omg's [`Error::Tensor`], keeping candle's message.
+/// Converts a candle error into omg's [`Error::Tensor`], keeping it as the source.
 pub(crate) fn ce(e: candle_core::Error) -> Error {
-    Error::Tensor(e.to_string())
+    Error::Tensor(e)
 }
 
 impl Error {
@@ -120,5 +123,24 @@ impl Error {
             path: path.into(),
             message: message.into(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tensor_error_says_it_is_internal_and_keeps_candles_error() {
+        let shape =
+            candle_core::Tensor::zeros((2, 3), candle_core::DType::F32, &candle_core::Device::Cpu)
+                .and_then(|t| t.reshape(7))
+                .unwrap_err();
+        let e = ce(shape);
+        let text = e.to_string();
+        assert!(text.starts_with("internal error in the network"), "{text}");
+        assert!(text.contains("Shape mismatch"), "{text}");
+        let source = std::error::Error::source(&e).expect("a source");
+        assert!(source.downcast_ref::<candle_core::Error>().is_some());
     }
 }

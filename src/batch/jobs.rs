@@ -24,7 +24,7 @@
 //! A job may also set `human_motion = "capture.bvh"` (a human motion file driving every task of
 //! the job, relative to this file) or `text_only = true` (no human motion: the text-only rollout).
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -200,7 +200,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
     let out = defaults.out.as_ref().map(|o| resolve(o.get_ref()));
     let defaults_layer = layer_of!(defaults, resolve);
     let mut tasks = Vec::new();
-    let mut names = HashSet::new();
+    let mut names = HashMap::new();
     for job in &jobs {
         let j = job.get_ref();
         let name = j.name.get_ref();
@@ -213,10 +213,16 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
                 ),
             ));
         }
-        if !names.insert(name.clone()) {
+        // Folder names that differ only in case are one folder on macOS and Windows.
+        if let Some(other) = names.insert(name.to_ascii_lowercase(), name.clone()) {
+            let also = if &other == name {
+                String::new()
+            } else {
+                format!(" (as '{other}'; folder names that differ only in case are one folder on macOS and Windows)")
+            };
             return Err(at(
                 j.name.span().start,
-                format!("job name '{name}' is used twice"),
+                format!("job name '{name}' is used twice{also}"),
             ));
         }
         let settings = Arc::new(TaskSettings::resolve(
@@ -262,6 +268,20 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
                     });
                 }
             }
+        }
+    }
+    // Unique by construction (job names, species, slugs and seeds each are); checked so that no
+    // later change can make two tasks share a file, case-insensitively as on macOS and Windows.
+    let mut ids = HashSet::with_capacity(tasks.len());
+    for t in &tasks {
+        if !ids.insert(t.id.to_ascii_lowercase()) {
+            return Err(Error::invalid(
+                path,
+                format!(
+                    "two tasks would write '{}' (rename a job or a species)",
+                    t.id
+                ),
+            ));
         }
     }
     Ok(JobFile {

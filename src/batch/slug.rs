@@ -38,16 +38,27 @@ fn plain(prompt: &str) -> (String, bool) {
     (out, lossy)
 }
 
-fn with_hash(slug: &str, prompt: &str) -> String {
+/// `slug` with the first `digits` hex digits of `prompt`'s SHA-256 appended (none for 0).
+fn with_hash(slug: &str, prompt: &str, digits: usize) -> String {
+    if digits == 0 {
+        return slug.to_string();
+    }
     let hash = format!("{:x}", Sha256::digest(prompt.as_bytes()));
+    let hash = &hash[..digits.min(hash.len())];
     if slug.is_empty() {
-        format!("prompt-{}", &hash[..8])
+        format!("prompt-{hash}")
     } else {
-        format!("{slug}-{}", &hash[..8])
+        format!("{slug}-{hash}")
     }
 }
 
-/// The slug of each of a job's `prompts`, all different. Errors with the index of a prompt
+/// Hex digits of the hash suffix a slug gets first.
+const HASH_DIGITS: usize = 8;
+
+/// The slug of each of a job's `prompts`, all different by construction: a prompt whose slug
+/// lost information, or that two prompts share, gets [`HASH_DIGITS`] of its hash; slugs that
+/// still meet (a prompt that spells out another's suffix, two hashes with the same first
+/// digits) get a suffix, or a longer one, until none does. Errors with the index of a prompt
 /// listed twice.
 pub fn slugs(prompts: &[String]) -> Result<Vec<String>, (usize, String)> {
     let mut first: HashMap<&str, usize> = HashMap::new();
@@ -64,17 +75,44 @@ pub fn slugs(prompts: &[String]) -> Result<Vec<String>, (usize, String)> {
     for (s, _) in &plain {
         *count.entry(s.as_str()).or_default() += 1;
     }
-    Ok(plain
+    let mut digits: Vec<usize> = plain
         .iter()
-        .zip(prompts)
-        .map(|((s, lossy), p)| {
+        .map(|(s, lossy)| {
             if *lossy || s.is_empty() || count[s.as_str()] > 1 {
-                with_hash(s, p)
+                HASH_DIGITS
             } else {
-                s.clone()
+                0
             }
         })
-        .collect())
+        .collect();
+    loop {
+        let out: Vec<String> = plain
+            .iter()
+            .zip(prompts)
+            .zip(&digits)
+            .map(|(((s, _), p), &d)| with_hash(s, p, d))
+            .collect();
+        let mut holders: HashMap<&str, Vec<usize>> = HashMap::new();
+        for (i, s) in out.iter().enumerate() {
+            holders.entry(s.as_str()).or_default().push(i);
+        }
+        let clashing: Vec<usize> = holders
+            .into_values()
+            .filter(|h| h.len() > 1)
+            .flatten()
+            .collect();
+        if clashing.is_empty() {
+            return Ok(out);
+        }
+        for i in clashing {
+            // Distinct prompts have distinct full hashes, so this ends by 64 digits at most.
+            digits[i] = if digits[i] == 0 {
+                HASH_DIGITS
+            } else {
+                2 * digits[i]
+            };
+        }
+    }
 }
 
 /// Whether `name` can be a job's folder: 1 to 64 of `A-Z a-z 0-9 - _ .`, not starting with `.`.
@@ -118,5 +156,34 @@ mod tests {
         assert_ne!(two[0], two[1]);
         assert!(slugs(&["x".into(), "x".into()]).is_err());
         assert!(is_name("walk_cycles-2") && !is_name("../x") && !is_name(".hidden"));
+    }
+
+    #[test]
+    fn a_prompt_that_spells_another_prompts_suffix_gets_a_file_of_its_own() {
+        // "a dog walks é" loses its é, so its slug is "a-dog-walks-" + 8 hex digits; a second
+        // prompt that is exactly that slug must not land on the same file.
+        let lossy = "a dog walks é".to_string();
+        let taken = one(&lossy);
+        assert!(taken.starts_with("a-dog-walks-") && taken.len() == 12 + HASH_DIGITS);
+        for order in [
+            [lossy.clone(), taken.clone()],
+            [taken.clone(), lossy.clone()],
+        ] {
+            let s = slugs(&order).unwrap();
+            assert_ne!(s[0], s[1], "{order:?}");
+        }
+        // Alone, the spelled-out prompt keeps its plain slug.
+        assert_eq!(one(&taken), taken);
+    }
+
+    #[test]
+    fn slugs_stay_distinct_when_hash_prefixes_meet() {
+        // Both lose their accents to the slug "a-dog", and their SHA-256 hashes share the
+        // first 8 hex digits (25f87270; found by search): the clash takes 16.
+        let pair = ["a dog ñßüåééü".to_string(), "a dog ßåßøåßß".to_string()];
+        assert_eq!(one(&pair[0]), one(&pair[1]));
+        let s = slugs(&pair).unwrap();
+        assert_ne!(s[0], s[1]);
+        assert!(s.iter().all(|s| s.len() == "a-dog-".len() + 16), "{s:?}");
     }
 }

@@ -21,6 +21,7 @@ pub mod kernels;
 pub mod kinematics;
 pub mod layers;
 pub mod library;
+pub mod losses;
 pub mod network;
 pub mod profile;
 pub mod synthetic;
@@ -45,6 +46,17 @@ pub enum HeadKind {
     Linear,
     /// Linear → GELU → linear (ablation B).
     Mlp,
+}
+
+/// What the front paws of a translated animal follow in L_ee.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrontPaws {
+    /// The human's hands (the paper's pairing of end effectors).
+    #[default]
+    Hands,
+    /// The human foot on the other side while a hand hangs, the hand while it is raised.
+    Gait,
 }
 
 /// Widths and depths of the network, and the loss weights.
@@ -94,6 +106,11 @@ pub struct ModelConfig {
     /// crouching one lowers it (0 = off, as in the paper).
     #[serde(default)]
     pub lambda_ground: f64,
+    /// What the translated animal's front paws follow in the end-effector velocity term:
+    /// `"hands"` (the human's hands, the paper's pairing) or `"gait"` (the opposite foot while
+    /// a hand hangs, the hand while it is raised; see [`losses::gait_target`]).
+    #[serde(default)]
+    pub front_paws: FrontPaws,
     /// Train the animal autoencoder, head and D_t only: no human data, no transfer (the
     /// "animal-only" baseline of the evaluation).
     #[serde(default)]
@@ -122,6 +139,7 @@ impl ModelConfig {
             lambda_ee: 100.0,
             lambda_ee_pos: 0.0,
             lambda_ground: 0.0,
+            front_paws: FrontPaws::Hands,
             animal_only: false,
         }
     }

@@ -6,15 +6,17 @@
 //! and the weights multiply their terms.
 
 use crate::data::store::DomainKind;
-use candle_core::{Result, Tensor, D};
+use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 
 use super::autoencoder::{MotionAutoencoder, POOL};
-use super::kinematics;
 use super::layers::{linear, Linear};
+use super::losses::{
+    cosine_loss, ee_displacement, ee_positions, ee_velocity, gait_target, ground, masked_mse,
+};
 use super::profile::{scope, Block};
 use super::text_decoder::TextDecoder;
-use super::{HeadKind, ModelConfig};
+use super::{FrontPaws, HeadKind, ModelConfig};
 use crate::motion::skeleton::PRIMAL_SLOTS;
 
 /// Width of the text space.
@@ -234,120 +236,6 @@ impl Terms {
     }
 }
 
-/// Mean squared error over valid frames: `a`, `b` `(batch, frames, …)`, `mask` `(batch, frames)`.
-pub fn masked_mse(a: &Tensor, b: &Tensor, mask: &Tensor) -> Result<Tensor> {
-    let _block = scope(Block::Losses);
-    let dims = a.dims();
-    let per_frame: usize = dims[2..].iter().product();
-    let sq = (a - b)?
-        .sqr()?
-        .reshape((dims[0], dims[1], per_frame))?
-        .sum(D::Minus1)?;
-    let total = (sq * mask)?.sum_all()?;
-    let count = (mask.sum_all()? * per_frame as f64)?.clamp(1.0, f64::MAX)?;
-    total / count
-}
-
-/// `1 − cos` averaged over the batch: `(batch, 384)` each.
-pub fn cosine_loss(a: &Tensor, b: &Tensor) -> Result<Tensor> {
-    let _block = scope(Block::Losses);
-    let dot = (a * b)?.sum(D::Minus1)?;
-    let na = (a.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
-    let nb = (b.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
-    (1.0 - (dot / (na * nb)?)?)?.mean_all()
-}
-
-/// End-effector positions `(batch, frames, E, 3)` of normalised features `x` (heights real, the
-/// root horizontally at the origin), and the root's horizontal steps `(batch, frames − 1, 1, 3)`.
-fn ee_positions(x: &Tensor, k: &Kinematic) -> Result<(Tensor, Tensor)> {
-    let _block = scope(Block::Kinematics);
-    let (b, t, s, f) = x.dims4()?;
-    let denorm = x.broadcast_mul(&k.std)?.broadcast_add(&k.mean)?;
-    let pos = kinematics::positions(&denorm.reshape((b * t, s, f))?, &k.parents, &k.offsets)?;
-    let e = k.end_effectors.dim(0)?;
-    let ee = pos
-        .index_select(&k.end_effectors, 1)?
-        .reshape((b, t, e, 3))?;
-    // The root's horizontal step of each frame, from the root slot (its height is already in
-    // the positions).
-    let root = denorm
-        .narrow(2, s - 1, 1)?
-        .narrow(3, 0, 3)?
-        .narrow(1, 0, t - 1)?;
-    let keep = Tensor::from_vec(vec![1f32, 0.0, 1.0], (1, 1, 1, 3), x.device())?;
-    Ok((ee, root.broadcast_mul(&keep)?))
-}
-
-/// End-effector velocities per frame, divided by body height: `(batch, frames − 1, E, 3)`.
-fn ee_velocity(ee: &Tensor, step: &Tensor, k: &Kinematic) -> Result<Tensor> {
-    let _block = scope(Block::Losses);
-    let t = ee.dim(1)?;
-    let local = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
-    local.broadcast_add(step)? / k.height
-}
-
-/// End-effector positions relative to the root, minus their mean over the valid frames of
-/// `mask` `(batch, frames)`, divided by body height: `(batch, frames, E, 3)`. A raised paw or a
-/// lowered head shows here even when it holds still (its velocity is zero).
-fn ee_displacement(ee: &Tensor, mask: &Tensor, k: &Kinematic) -> Result<Tensor> {
-    let _block = scope(Block::Losses);
-    let m = mask.unsqueeze(2)?.unsqueeze(3)?;
-    let count = m.sum_keepdim(1)?.clamp(1.0, f64::MAX)?;
-    let mean = ee
-        .broadcast_mul(&m)?
-        .sum_keepdim(1)?
-        .broadcast_div(&count)?;
-    ee.broadcast_sub(&mean)? / k.height
-}
-
-/// Soft minimum (temperature 0.05 body heights) over end effectors `first` and `first + 1` of
-/// their heights above rest clearance ÷ body height: `ee` `(batch, frames, E, 3)` →
-/// `(batch, frames)`. Gradient reaches both, most of it the lower.
-fn lowest_pair(ee: &Tensor, first: usize, k: &Kinematic) -> Result<Tensor> {
-    let _block = scope(Block::Losses);
-    const TAU: f64 = 0.05;
-    let (b, t, e, _) = ee.dims4()?;
-    let h = ee
-        .narrow(3, 1, 1)?
-        .reshape((b, t, e))?
-        .broadcast_sub(&k.clearance)?
-        .narrow(2, first, 2)?;
-    let h = (h / k.height)?;
-    let low = h.min_keepdim(2)?.detach();
-    let soft = (h.broadcast_sub(&low)? / -TAU)?
-        .exp()?
-        .sum_keepdim(2)?
-        .log()?;
-    (low - (soft * TAU)?)?.reshape((b, t))
-}
-
-/// The root's height over its rest height, per frame: normalised features `x` `(batch,
-/// frames, J+1, 6)` → `(batch, frames)` (1 standing tall, lower crouching or lying).
-fn root_rise(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
-    let (b, t, s, _) = x.dims4()?;
-    let y = x
-        .narrow(2, s - 1, 1)?
-        .narrow(3, 1, 1)?
-        .broadcast_mul(&k.std.narrow(0, s - 1, 1)?.narrow(1, 1, 1)?)?
-        .broadcast_add(&k.mean.narrow(0, s - 1, 1)?.narrow(1, 1, 1)?)?;
-    y.reshape((b, t))? / k.root_height
-}
-
-/// The ground term: both of the animal's pairs of paws against the human's feet (heights over
-/// rest clearance ÷ body height), and the animal's root rise against the human's, `(batch,
-/// frames)` masked mean of squared differences. The paws alone can be met by lying flat; the
-/// rise keeps a standing human's animal standing.
-fn ground(eh: &Tensor, ea: &Tensor, fake: &Tensor, batch: &Batch) -> Result<Tensor> {
-    let feet = lowest_pair(eh, 0, &batch.human_fk)?.detach();
-    let rise_h = root_rise(&batch.human.x, &batch.human_fk)?.detach();
-    let hind = lowest_pair(ea, 0, &batch.species_fk)?;
-    let front = lowest_pair(ea, 3, &batch.species_fk)?;
-    let rise_a = root_rise(fake, &batch.species_fk)?;
-    let got = Tensor::stack(&[hind, front, rise_a], 2)?;
-    let target = Tensor::stack(&[&feet, &feet, &rise_h], 2)?;
-    masked_mse(&got, &target, &batch.human.mask)
-}
-
 impl Network {
     /// The training objective on `batch`: the total (for backprop) and every term.
     pub fn losses(&self, batch: &Batch) -> Result<(Tensor, Terms)> {
@@ -382,6 +270,10 @@ impl Network {
         let (eh, sh) = ee_positions(&batch.human.x, &batch.human_fk)?;
         let (ea, sa) = ee_positions(&fake, &batch.species_fk)?;
         let vh = ee_velocity(&eh, &sh, &batch.human_fk)?.detach();
+        let vh = match cfg.front_paws {
+            FrontPaws::Hands => vh,
+            FrontPaws::Gait => gait_target(&vh, &eh, batch.human_fk.height)?,
+        };
         let va = ee_velocity(&ea, &sa, &batch.species_fk)?;
         let mask = &batch.human.mask;
         let t = mask.dim(1)?;

@@ -502,6 +502,63 @@ species = ["dog"]
 }
 
 #[test]
+fn prompts_whose_slugs_would_meet_get_files_of_their_own() {
+    if !have_text_model() {
+        return;
+    }
+    // "a dog walks é" loses its accent, so its slug is "a-dog-walks-994cba94" (the first 8 hex
+    // digits of its SHA-256): the second prompt spells that slug out.
+    let dir = scratch();
+    let jobs = write(
+        dir.path(),
+        "jobs.toml",
+        r#"
+[defaults]
+seconds = 1
+formats = ["bvh"]
+[[job]]
+name = "clash"
+prompts = ["a dog walks é", "a dog walks 994cba94"]
+species = ["dog"]
+"#,
+    );
+    let out = dir.path().join("out");
+    let r = batch(&jobs, &out, &[]);
+    assert!(r.status.success(), "{}", text(&r));
+    let m = Manifest::read(&out.join("manifest.json")).unwrap();
+    let mut paths: Vec<&str> = m
+        .tasks
+        .iter()
+        .flat_map(|t| t.files.iter().map(|f| f.path.as_str()))
+        .collect();
+    paths.sort();
+    paths.dedup();
+    assert_eq!(paths.len(), 2, "{paths:?}");
+    assert_eq!(tree(&out).keys().filter(|k| k.ends_with(".bvh")).count(), 2);
+    let before = tree(&out);
+    let r = batch(&jobs, &out, &["--progress", "json"]);
+    let events = String::from_utf8_lossy(&r.stdout).to_string();
+    assert!(events.contains("\"skipped\":2"), "{events}");
+    assert!(before == tree(&out));
+
+    // Job names that differ only in case would share a folder on macOS and Windows.
+    let jobs = write(
+        dir.path(),
+        "case.toml",
+        "[[job]]\nname = \"Walk\"\nprompts = [\"a dog walks\"]\nspecies = [\"dog\"]\n\
+         [[job]]\nname = \"walk\"\nprompts = [\"a dog runs\"]\nspecies = [\"dog\"]\n",
+    );
+    let r = batch(&jobs, &dir.path().join("case"), &[]);
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        e.contains("case.toml:6:8") && e.contains("'walk' is used twice (as 'Walk'"),
+        "{e}"
+    );
+    assert!(!dir.path().join("case").exists());
+}
+
+#[test]
 fn bad_job_files_name_line_and_column_and_write_nothing() {
     let dir = scratch();
     let cases: [(&str, &str, &str); 9] = [

@@ -1,0 +1,183 @@
+//! The training objective's terms beyond reconstruction: masked errors, text similarity, and
+//! the end-effector, gait and ground terms that tie a translated animal to its human source.
+
+use candle_core::{Result, Tensor, D};
+
+use super::kinematics;
+use super::network::{Batch, Kinematic};
+use super::profile::{scope, Block};
+
+/// Mean squared error over valid frames: `a`, `b` `(batch, frames, …)`, `mask` `(batch, frames)`.
+pub fn masked_mse(a: &Tensor, b: &Tensor, mask: &Tensor) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    let dims = a.dims();
+    let per_frame: usize = dims[2..].iter().product();
+    let sq = (a - b)?
+        .sqr()?
+        .reshape((dims[0], dims[1], per_frame))?
+        .sum(D::Minus1)?;
+    let total = (sq * mask)?.sum_all()?;
+    let count = (mask.sum_all()? * per_frame as f64)?.clamp(1.0, f64::MAX)?;
+    total / count
+}
+
+/// `1 − cos` averaged over the batch: `(batch, 384)` each.
+pub fn cosine_loss(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    let dot = (a * b)?.sum(D::Minus1)?;
+    let na = (a.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
+    let nb = (b.sqr()?.sum(D::Minus1)? + 1e-8)?.sqrt()?;
+    (1.0 - (dot / (na * nb)?)?)?.mean_all()
+}
+
+/// End-effector positions `(batch, frames, E, 3)` of normalised features `x` (heights real, the
+/// root horizontally at the origin), and the root's horizontal steps `(batch, frames − 1, 1, 3)`.
+pub fn ee_positions(x: &Tensor, k: &Kinematic) -> Result<(Tensor, Tensor)> {
+    let _block = scope(Block::Kinematics);
+    let (b, t, s, f) = x.dims4()?;
+    let denorm = x.broadcast_mul(&k.std)?.broadcast_add(&k.mean)?;
+    let pos = kinematics::positions(&denorm.reshape((b * t, s, f))?, &k.parents, &k.offsets)?;
+    let e = k.end_effectors.dim(0)?;
+    let ee = pos
+        .index_select(&k.end_effectors, 1)?
+        .reshape((b, t, e, 3))?;
+    // The root's horizontal step of each frame, from the root slot (its height is already in
+    // the positions).
+    let root = denorm
+        .narrow(2, s - 1, 1)?
+        .narrow(3, 0, 3)?
+        .narrow(1, 0, t - 1)?;
+    let keep = Tensor::from_vec(vec![1f32, 0.0, 1.0], (1, 1, 1, 3), x.device())?;
+    Ok((ee, root.broadcast_mul(&keep)?))
+}
+
+/// End-effector velocities per frame, divided by body height: `(batch, frames − 1, E, 3)`.
+pub fn ee_velocity(ee: &Tensor, step: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    let t = ee.dim(1)?;
+    let local = (ee.narrow(1, 1, t - 1)? - ee.narrow(1, 0, t - 1)?)?;
+    local.broadcast_add(step)? / k.height
+}
+
+/// End-effector positions relative to the root, minus their mean over the valid frames of
+/// `mask` `(batch, frames)`, divided by body height: `(batch, frames, E, 3)`. A raised paw or a
+/// lowered head shows here even when it holds still (its velocity is zero).
+pub fn ee_displacement(ee: &Tensor, mask: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    let m = mask.unsqueeze(2)?.unsqueeze(3)?;
+    let count = m.sum_keepdim(1)?.clamp(1.0, f64::MAX)?;
+    let mean = ee
+        .broadcast_mul(&m)?
+        .sum_keepdim(1)?
+        .broadcast_div(&count)?;
+    ee.broadcast_sub(&mean)? / k.height
+}
+
+/// Soft minimum (temperature 0.05 body heights) over end effectors `first` and `first + 1` of
+/// their heights above rest clearance ÷ body height: `ee` `(batch, frames, E, 3)` →
+/// `(batch, frames)`. Gradient reaches both, most of it the lower.
+fn lowest_pair(ee: &Tensor, first: usize, k: &Kinematic) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    const TAU: f64 = 0.05;
+    let (b, t, e, _) = ee.dims4()?;
+    let h = ee
+        .narrow(3, 1, 1)?
+        .reshape((b, t, e))?
+        .broadcast_sub(&k.clearance)?
+        .narrow(2, first, 2)?;
+    let h = (h / k.height)?;
+    let low = h.min_keepdim(2)?.detach();
+    let soft = (h.broadcast_sub(&low)? / -TAU)?
+        .exp()?
+        .sum_keepdim(2)?
+        .log()?;
+    (low - (soft * TAU)?)?.reshape((b, t))
+}
+
+/// The root's height over its rest height, per frame: normalised features `x` `(batch,
+/// frames, J+1, 6)` → `(batch, frames)` (1 standing tall, lower crouching or lying).
+fn root_rise(x: &Tensor, k: &Kinematic) -> Result<Tensor> {
+    let (b, t, s, _) = x.dims4()?;
+    let y = x
+        .narrow(2, s - 1, 1)?
+        .narrow(3, 1, 1)?
+        .broadcast_mul(&k.std.narrow(0, s - 1, 1)?.narrow(1, 1, 1)?)?
+        .broadcast_add(&k.mean.narrow(0, s - 1, 1)?.narrow(1, 1, 1)?)?;
+    y.reshape((b, t))? / k.root_height
+}
+
+/// The ground term: both of the animal's pairs of paws against the human's feet (heights over
+/// rest clearance ÷ body height), and the animal's root rise against the human's, `(batch,
+/// frames)` masked mean of squared differences. The paws alone can be met by lying flat; the
+/// rise keeps a standing human's animal standing.
+pub fn ground(eh: &Tensor, ea: &Tensor, fake: &Tensor, batch: &Batch) -> Result<Tensor> {
+    let feet = lowest_pair(eh, 0, &batch.human_fk)?.detach();
+    let rise_h = root_rise(&batch.human.x, &batch.human_fk)?.detach();
+    let hind = lowest_pair(ea, 0, &batch.species_fk)?;
+    let front = lowest_pair(ea, 3, &batch.species_fk)?;
+    let rise_a = root_rise(fake, &batch.species_fk)?;
+    let got = Tensor::stack(&[hind, front, rise_a], 2)?;
+    let target = Tensor::stack(&[&feet, &feet, &rise_h], 2)?;
+    masked_mse(&got, &target, &batch.human.mask)
+}
+
+/// Height (÷ body height) at which a human hand counts as raised, and the span over which the
+/// front paws' target moves from the gait to the hand.
+const HAND_RAISED: (f64, f64) = (0.6, 0.15);
+
+/// The front paws' velocity target under [`super::FrontPaws::Gait`]: human end-effector
+/// velocities `vh` `(batch, frames − 1, E, 3)` (÷ body height, [`Kinematic::end_effectors`]
+/// order) with each hand's row replaced, while that hand hangs below [`HAND_RAISED`], by the
+/// velocity of the foot on the other side: a walking human's hands swing but never stand, so
+/// front paws that follow them glide; following the opposite foot they step in diagonal pairs
+/// with the hind paws, as a trotting quadruped's do. A raised hand (a wave, a reach) keeps its
+/// own velocity. `eh` `(batch, frames, E, 3)` are the human's end-effector positions, metres, and
+/// `height` its standing height, metres.
+pub fn gait_target(vh: &Tensor, eh: &Tensor, height: f64) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    let t = eh.dim(1)?;
+    // Per frame and hand, 0 hanging … 1 raised.
+    let (low, span) = HAND_RAISED;
+    let hands = (eh.narrow(1, 1, t - 1)?.narrow(2, 3, 2)?.narrow(3, 1, 1)? / height)?;
+    let raised = ((hands - low)? / span)?.clamp(0.0, 1.0)?.detach();
+    // Right hand ↔ left foot, left hand ↔ right foot.
+    let feet = Tensor::cat(&[vh.narrow(2, 1, 1)?, vh.narrow(2, 0, 1)?], 2)?;
+    let own = vh.narrow(2, 3, 2)?;
+    let front = (feet.broadcast_mul(&raised.affine(-1.0, 1.0)?)? + own.broadcast_mul(&raised)?)?;
+    Tensor::cat(&[vh.narrow(2, 0, 3)?, front], 2)
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::Device;
+
+    use super::*;
+
+    #[test]
+    fn hanging_hands_take_the_opposite_foot_and_raised_ones_keep_their_own() {
+        // One window of 3 frames, 5 end effectors: the right hand (3) hangs at 0.4 h, the left
+        // (4) is raised at 0.9 h. Velocities: effector k moves k + 1 along x.
+        let h = 1.7;
+        let mut pos = vec![0f32; 3 * 5 * 3];
+        for f in 0..3 {
+            pos[(f * 5 + 3) * 3 + 1] = (0.4 * h) as f32;
+            pos[(f * 5 + 4) * 3 + 1] = (0.9 * h) as f32;
+        }
+        let eh = Tensor::from_vec(pos, (1, 3, 5, 3), &Device::Cpu).unwrap();
+        let vel: Vec<f32> = (0..2 * 5)
+            .flat_map(|i| [(i % 5 + 1) as f32, 0.0, 0.0])
+            .collect();
+        let vh = Tensor::from_vec(vel, (1, 2, 5, 3), &Device::Cpu).unwrap();
+        let got = gait_target(&vh, &eh, h).unwrap();
+        let x: Vec<f32> = got
+            .narrow(3, 0, 1)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        // Feet and head unchanged; the right hand follows the left foot (1 → 2), the raised
+        // left hand keeps its own (5).
+        assert_eq!(x, vec![1.0, 2.0, 3.0, 2.0, 5.0, 1.0, 2.0, 3.0, 2.0, 5.0]);
+    }
+}
