@@ -1,4 +1,5 @@
-//! `omg inspect`: joints, frames, fps, duration, bounding box and folded channels of a BVH file;
+//! `omg inspect`: joints, frames, fps, duration, bounding box, folded channels and a dropped
+//! dummy root of a BVH file;
 //! optionally the world joint positions of every frame as JSON.
 
 use std::path::PathBuf;
@@ -36,6 +37,8 @@ struct Summary {
     bounds_max: [f64; 3],
     folded_position_channels: Vec<String>,
     kept_position_channels: Vec<String>,
+    /// The file's translation-only dummy root, dropped (its child is the root here).
+    dropped_root: Option<String>,
 }
 
 #[derive(Serialize)]
@@ -88,6 +91,7 @@ pub fn run(args: InspectArgs) -> anyhow::Result<()> {
         bounds_max: hi.to_array(),
         folded_position_channels: name_of(&loaded.file.folded),
         kept_position_channels: name_of(&loaded.file.kept),
+        dropped_root: loaded.file.dropped_root.clone(),
     };
     if let Some(path) = &args.positions {
         let n = skeleton.len();
@@ -139,6 +143,13 @@ fn print_text(s: &Summary) {
         "folded position channels: {}",
         list(&s.folded_position_channels)
     );
+    if let (Some(dummy), Some(root)) = (&s.dropped_root, s.joints.first()) {
+        println!(
+            "dropped root: '{dummy}' (it never turns and its one child carries the motion; \
+             '{}' is the root, with its translation added)",
+            root.name
+        );
+    }
     if !s.kept_position_channels.is_empty() {
         println!(
             "kept position channels: {}",

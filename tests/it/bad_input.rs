@@ -213,6 +213,52 @@ fn moving_child_positions_need_the_flag() {
 }
 
 #[test]
+fn a_still_dummy_root_over_moving_hips_is_dropped() {
+    // The layout of the Bandai captures: a root that never moves or turns, and one child whose
+    // position channels carry the motion.
+    let dummy = "HIERARCHY\nROOT joint_Root\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n  JOINT Hips\n  {\n    OFFSET 0 90 0\n    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n    JOINT Spine\n    {\n      OFFSET 0 10 0\n      CHANNELS 3 Zrotation Xrotation Yrotation\n      End Site\n      {\n        OFFSET 0 5 0\n      }\n    }\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.033333\n0 0 0 0 0 0 0 90 0 0 0 0 10 0 0\n0 0 0 0 0 0 4 91 0 0 5 0 20 0 0\n";
+    let dir = scratch();
+    let input = dir.path().join("dummy.bvh");
+    std::fs::write(&input, dummy).unwrap();
+    let out = omg(&["inspect", input.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["dropped_root"], "joint_Root");
+    assert_eq!(v["joints"][0]["name"], "Hips");
+    assert_eq!(v["joints"].as_array().unwrap().len(), 2);
+    let out = omg(&["inspect", input.to_str().unwrap()]);
+    assert!(
+        text(&out).contains("dropped root: 'joint_Root'"),
+        "{}",
+        text(&out)
+    );
+    let o = dir.path().join("o.bvh");
+    let out = omg(&[
+        "convert",
+        input.to_str().unwrap(),
+        "-o",
+        o.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let written = std::fs::read_to_string(&o).unwrap();
+    assert!(
+        written.contains("ROOT Hips") && !written.contains("joint_Root"),
+        "{written}"
+    );
+    // The hips' own motion is the root's now: 4 across and 1 up in the second frame.
+    let last = written.lines().last().unwrap();
+    let xyz: Vec<f64> = last
+        .split_whitespace()
+        .take(3)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(xyz, vec![4.0, 91.0, 0.0], "{last}");
+    // A root that turns is not a dummy: its moving child still needs the flag.
+    let turning = dummy.replace("0 0 0 0 0 0 4 91", "0 0 0 0 7 0 4 91");
+    assert_rejected(&turning, 9, "joint 'Hips' has position channels");
+}
+
+#[test]
 fn unknown_output_extension_writes_nothing() {
     let dir = scratch();
     let o = dir.path().join("x.fbx");

@@ -39,24 +39,42 @@ fn every_dog_clip_reads() {
 }
 
 #[test]
-fn every_bandai_clip_reads_with_kept_hips() {
+fn every_bandai_clip_reads_its_dummy_root_dropped_or_its_hips_kept() {
     let Some(data) = data_dir() else { return };
     let mut count = 0;
     for set in ["set1", "set2"] {
         for f in bvh_files(&data.join("human-bandai").join(set)) {
-            let err = read(&f, ReadOptions::default()).unwrap_err().to_string();
-            assert!(err.contains("joint 'Hips'"), "{}: {err}", f.display());
-            let b = read(
+            // By default the still `joint_Root` is dropped and `Hips` carries the motion.
+            let b = read(&f, ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(b.dropped_root.as_deref(), Some("joint_Root"));
+            assert_eq!(b.skeleton.len(), 21);
+            assert_eq!(b.skeleton.joints()[0].name, "Hips");
+            assert!(b.kept.is_empty());
+            assert_eq!(b.folded.len(), 20);
+            assert_eq!(b.orders.len(), 21);
+            // Asked to keep translations, the file's own layout: the same motion.
+            let k = read(
                 &f,
                 ReadOptions {
                     keep_translations: true,
                 },
             )
             .unwrap();
-            assert_eq!(b.skeleton.len(), 22);
-            assert_eq!(b.clip.fps(), 30.0);
-            assert_eq!(b.kept, vec![JointId(1)], "{}", f.display());
-            assert_eq!(b.folded.len(), 20);
+            assert_eq!(k.skeleton.len(), 22);
+            assert_eq!(k.clip.fps(), 30.0);
+            assert_eq!(k.kept, vec![JointId(1)], "{}", f.display());
+            assert_eq!(k.dropped_root, None);
+            if count % 50 == 0 {
+                let (a, c) = (
+                    fk::positions(&b.skeleton, &b.clip),
+                    fk::positions(&k.skeleton, &k.clip),
+                );
+                for (fa, fc) in a.chunks(21).zip(c.chunks(22)) {
+                    for (p, q) in fa.iter().zip(&fc[1..]) {
+                        assert!((*p - *q).length() < 1e-6, "{}: {p} vs {q}", f.display());
+                    }
+                }
+            }
             count += 1;
         }
     }

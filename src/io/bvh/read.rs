@@ -10,6 +10,7 @@ use std::path::Path;
 use glam::{DQuat, DVec3};
 
 use crate::error::{Error, Result};
+use crate::motion::repose::drop_root;
 use crate::motion::rotation::{Axis, EulerOrder};
 use crate::motion::skeleton::{Joint, JointId, Skeleton};
 use crate::motion::Clip;
@@ -50,6 +51,10 @@ pub struct BvhFile {
     pub folded: Vec<JointId>,
     /// Non-root joints whose moving position channels were kept as offset tracks.
     pub kept: Vec<JointId>,
+    /// The file's root when it was a translation-only dummy whose one child carries the motion
+    /// (a common capture layout: a still `joint_Root` above a moving `Hips`): the child is the
+    /// root here, with the dummy's offset and translation added to its own.
+    pub dropped_root: Option<String>,
     /// `1 / Frame Time` as written in the file, before snapping to a whole number.
     pub file_fps: f64,
 }
@@ -445,7 +450,9 @@ fn build(
             end_site: r.end_site,
         })
         .collect();
-    let (folded, kept) = fold_tracks(&raw, &mut joints, &mut tracks, path, options)?;
+    let dummy = !options.keep_translations && is_dummy_root(&raw, &rotations, &tracks);
+    let moving = if dummy { Some(1) } else { None };
+    let (folded, kept) = fold_tracks(&raw, &mut joints, &mut tracks, path, options, moving)?;
     let name = path
         .file_stem()
         .map_or_else(|| "bvh".to_string(), |s| s.to_string_lossy().into_owned());
@@ -456,14 +463,63 @@ fn build(
             clip.set_animated_offset(JointId(j), track)?;
         }
     }
-    Ok(BvhFile {
+    let mut file = BvhFile {
         skeleton,
         clip,
         orders: euler_orders(&raw),
         folded,
         kept,
+        dropped_root: None,
         file_fps: 1.0 / frame_time,
-    })
+    };
+    if dummy {
+        let (skeleton, clip) = drop_root(&file.skeleton, &file.clip)?;
+        let shift = |ids: &[JointId]| -> Vec<JointId> {
+            ids.iter()
+                .filter_map(|j| j.0.checked_sub(1).filter(|&k| k > 0).map(JointId))
+                .collect()
+        };
+        file = BvhFile {
+            folded: shift(&file.folded),
+            kept: Vec::new(),
+            orders: file.orders[1..].to_vec(),
+            dropped_root: Some(raw[0].name.clone()),
+            skeleton,
+            clip,
+            ..file
+        };
+    }
+    Ok(file)
+}
+
+/// Whether the root is a translation-only dummy over the joint that carries the motion: it never
+/// turns, has one child (joint 1) whose position channels move, and no other joint's do.
+fn is_dummy_root(raw: &[RawJoint], rotations: &[DQuat], tracks: &[Option<Vec<DVec3>>]) -> bool {
+    let n = raw.len();
+    let children = raw.iter().filter(|r| r.parent == Some(0)).count();
+    let still = rotations
+        .chunks(n)
+        .all(|pose| pose[0].angle_between(DQuat::IDENTITY) <= 1e-6);
+    n >= 2
+        && children == 1
+        && raw[1].parent == Some(0)
+        && still
+        && tracks[1]
+            .as_deref()
+            .is_some_and(|t| spread(t) > CONSTANT_TOLERANCE)
+        && tracks[2..]
+            .iter()
+            .flatten()
+            .all(|t| spread(t) <= CONSTANT_TOLERANCE)
+}
+
+/// Largest deviation of `track` from its mean, any component, file units.
+fn spread(track: &[DVec3]) -> f64 {
+    let mean = track.iter().copied().sum::<DVec3>() / track.len() as f64;
+    track
+        .iter()
+        .map(|t| (*t - mean).abs().max_element())
+        .fold(0.0, f64::max)
 }
 
 /// The channels of every frame as data: local rotations `frames × joints` (row-major), the
@@ -510,28 +566,25 @@ fn channel_values(raw: &[RawJoint], values: &[f64], frames: usize) -> ChannelVal
 }
 
 /// Folds the constant position tracks of non-root joints into their offsets; moving ones are
-/// kept as animated offsets with `keep_translations`, an error naming the channels otherwise.
-/// Returns the (folded, kept) joints.
+/// kept as animated offsets with `keep_translations` (or when the joint is `moving`, the child
+/// of a dummy root), an error naming the channels otherwise. Returns the (folded, kept) joints.
 fn fold_tracks(
     raw: &[RawJoint],
     joints: &mut [Joint],
     tracks: &mut [Option<Vec<DVec3>>],
     path: &Path,
     options: ReadOptions,
+    moving: Option<usize>,
 ) -> Result<(Vec<JointId>, Vec<JointId>)> {
     let (mut folded, mut kept) = (Vec::new(), Vec::new());
     for j in 1..raw.len() {
         let Some(track) = &tracks[j] else { continue };
-        let mean = track.iter().copied().sum::<DVec3>() / track.len() as f64;
-        let spread = track
-            .iter()
-            .map(|t| (*t - mean).abs().max_element())
-            .fold(0.0, f64::max);
+        let spread = spread(track);
         if spread <= CONSTANT_TOLERANCE {
-            joints[j].offset = mean;
+            joints[j].offset = track.iter().copied().sum::<DVec3>() / track.len() as f64;
             folded.push(JointId(j));
             tracks[j] = None;
-        } else if options.keep_translations {
+        } else if options.keep_translations || moving == Some(j) {
             kept.push(JointId(j));
         } else {
             let channels: Vec<String> = raw[j]
