@@ -9,7 +9,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 step() { printf '\n== %s\n' "$*"; }
 
 step "build (release)"
-cargo build --release --locked
+cargo build --release --locked --bins --examples
 
 step "install the text model"
 scripts/setup.sh

@@ -126,6 +126,12 @@ fn parts(skeleton: &Skeleton) -> Result<Vec<Part>> {
     Ok(out)
 }
 
+/// Smallest and largest length factor of a body part in a species file.
+pub const SCALE_RANGE: (f64, f64) = (0.05, 20.0);
+
+/// Smallest and largest `shoulder_height` of a species, metres (a shrew to past a giraffe).
+pub const SHOULDER_RANGE: (f64, f64) = (0.01, 20.0);
+
 impl Species {
     /// Parses a species file; `origin` names it in errors.
     pub fn parse(text: &str, origin: &Path) -> Result<Species> {
@@ -143,18 +149,18 @@ impl Species {
             s.scale.head,
             s.scale.tail,
         ];
-        if factors.iter().any(|f| !(f.is_finite() && *f > 0.0)) {
+        let (lo, hi) = SCALE_RANGE;
+        if let Some(f) = factors.iter().find(|f| !(lo..=hi).contains(*f)) {
             return Err(Error::invalid(
                 origin,
-                "every [scale] factor must be a positive number",
+                format!("[scale] factor {f} is out of range (every factor must be {lo} to {hi})"),
             ));
         }
-        if s.shoulder_height
-            .is_some_and(|h| !(h.is_finite() && h > 0.0))
-        {
+        let (lo, hi) = SHOULDER_RANGE;
+        if let Some(h) = s.shoulder_height.filter(|h| !(lo..=hi).contains(h)) {
             return Err(Error::invalid(
                 origin,
-                "shoulder_height must be a positive number of metres",
+                format!("shoulder_height = {h} is out of range (expected {lo} to {hi} metres)"),
             ));
         }
         if s.synonyms.is_empty() {
@@ -348,6 +354,37 @@ mod tests {
             }
             assert!(rest_floor(&skel).abs() < 1e-9);
             assert!(s.synonyms.contains(&s.name), "{} lists itself", s.name);
+        }
+    }
+
+    #[test]
+    fn factors_and_heights_out_of_range_are_refused() {
+        // Found by the fuzzer: `shoulder_height = 1e9` made offsets no BVH reader takes back.
+        let cat = include_str!("../species/cat.toml");
+        let origin = Path::new("cat.toml");
+        assert!(Species::parse(cat, origin).is_ok());
+        for (from, to, expect) in [
+            (
+                "shoulder_height = 0.25",
+                "shoulder_height = 1e9",
+                "shoulder_height = 1000000000 is out of range (expected 0.01 to 20 metres)",
+            ),
+            (
+                "shoulder_height = 0.25",
+                "shoulder_height = nan",
+                "shoulder_height = NaN is out of range",
+            ),
+            (
+                "tail = 2.2",
+                "tail = 4294967296",
+                "[scale] factor 4294967296 is out of range (every factor must be 0.05 to 20)",
+            ),
+            ("tail = 2.2", "tail = 0", "[scale] factor 0 is out of range"),
+        ] {
+            let err = Species::parse(&cat.replace(from, to), origin)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(expect), "{to}: {err}");
         }
     }
 

@@ -23,6 +23,11 @@ impl JointId {
 /// Number of primal joints, the latent slots shared by all skeletons.
 pub const PRIMAL_SLOTS: usize = 7;
 
+/// Largest magnitude of an offset or end-site component, in the skeleton's units: the BVH
+/// reader's limit on numbers, so that every skeleton
+/// writes to a BVH file that reads back.
+pub const MAX_OFFSET: f64 = 1e9;
+
 /// Meaning of each primal slot, in slot order.
 pub const PRIMAL_SLOT_NAMES: [&str; PRIMAL_SLOTS] = [
     "root",
@@ -112,6 +117,16 @@ impl Skeleton {
             if !finite {
                 return Err(fail(format!(
                     "joint '{}' has a non-finite offset",
+                    joint.name
+                )));
+            }
+            let largest = joint
+                .end_site
+                .map_or(0.0, |e| e.abs().max_element())
+                .max(joint.offset.abs().max_element());
+            if largest > MAX_OFFSET {
+                return Err(fail(format!(
+                    "joint '{}' has an offset of {largest:e} (at most {MAX_OFFSET:e} in magnitude)",
                     joint.name
                 )));
             }
@@ -270,6 +285,18 @@ mod tests {
         assert!(Skeleton::new("s", order).is_err());
         let two_roots = vec![joint("a", None, 0.0), joint("b", None, 1.0)];
         assert!(Skeleton::new("s", two_roots).is_err());
+        // Found by the fuzzer: a finite offset too large for the BVH reader to read back.
+        let huge = vec![joint("a", None, 0.0), joint("b", Some(0), 4294967296.0)];
+        let err = Skeleton::new("s", huge).unwrap_err().to_string();
+        assert!(
+            err.contains("joint 'b' has an offset of 4.294967296e9 (at most 1e9"),
+            "{err}"
+        );
+        let mut tip = joint("b", Some(0), 1.0);
+        tip.end_site = Some(DVec3::new(0.0, -2e9, 0.0));
+        assert!(Skeleton::new("s", vec![joint("a", None, 0.0), tip]).is_err());
+        let edge = vec![joint("a", None, 0.0), joint("b", Some(0), MAX_OFFSET)];
+        assert!(Skeleton::new("s", edge).is_ok());
     }
 
     #[test]

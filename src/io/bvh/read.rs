@@ -22,8 +22,8 @@ pub const MAX_JOINTS: usize = 2048;
 pub const MAX_DEPTH: usize = 256;
 
 /// Largest magnitude of a number in a BVH file (offsets, channel values): beyond it the
-/// positions of a long chain overflow.
-pub const MAX_MAGNITUDE: f64 = 1e9;
+/// positions of a long chain overflow. The same as a skeleton's own limit.
+pub const MAX_MAGNITUDE: f64 = crate::motion::skeleton::MAX_OFFSET;
 
 /// Fastest frame rate a BVH file may give (`1 / Frame Time`), frames per second.
 pub const MAX_FILE_FPS: f64 = 10_000.0;
