@@ -41,8 +41,8 @@ pub struct GenerateArgs {
     /// Remove the root's horizontal motion (the animal stays on the spot).
     #[arg(long)]
     in_place: bool,
-    /// Keep the foot-skate cleanup off (it is on by default: planted paws stay put and the body
-    /// travels by what the legs push).
+    /// Keep the foot-skate cleanup off (it is on by default: paws on the floor stay planted and
+    /// step as the body travels on).
     #[arg(long, conflicts_with = "clean_feet")]
     no_clean_feet: bool,
     /// Also write a contact sheet (.png) and a moving thumbnail (.gif) of the clip.

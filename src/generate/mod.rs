@@ -26,6 +26,7 @@ pub mod post;
 pub mod retrieval;
 pub mod root;
 mod source;
+pub mod steps;
 
 pub use source::{Pick, Source};
 
@@ -90,7 +91,7 @@ pub struct Request {
     pub fps: f64,
     /// Remove the root's horizontal motion.
     pub in_place: bool,
-    /// Foot-skate cleanup ([`post::clean_feet`]).
+    /// Foot-skate cleanup: planted paws and steps ([`steps::plant`]).
     pub clean_feet: bool,
     /// The human motion source.
     pub motion: Motion,
@@ -218,7 +219,7 @@ pub fn generate(
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     let mut clip = post::ground(&skeleton, &clip);
     if req.clean_feet {
-        clip = post::clean_feet(&skeleton, &clip);
+        clip = steps::plant(&skeleton, &clip)?;
     }
     if req.in_place {
         clip = post::in_place(&clip);

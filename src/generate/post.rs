@@ -74,45 +74,6 @@ pub fn ground(skeleton: &Skeleton, clip: &Clip) -> Clip {
     with_root(clip, root)
 }
 
-/// Largest root correction of [`clean_feet`] in one frame, standing heights per second.
-pub const MAX_CORRECTION: f64 = 6.0;
-
-/// `clip` with less foot skating: on each frame step, the root moves back by the mean horizontal
-/// step of the contact points that are planted (within 3 % of the standing height of the floor
-/// on both frames), so planted paws stay where they are and the body travels by what the legs
-/// push, by at most [`MAX_CORRECTION`] per frame. Frames with no planted paw keep their own root
-/// step.
-pub fn clean_feet(skeleton: &Skeleton, clip: &Clip) -> Clip {
-    let contacts = canonical::contacts_of(skeleton);
-    let height = canonical::standing_height(skeleton);
-    let mut pose = Vec::new();
-    let points: Vec<Vec<DVec3>> = (0..clip.frames())
-        .map(|f| {
-            crate::motion::fk::pose_world(skeleton, clip, f, &mut pose);
-            canonical::contact_points(skeleton, &pose, &contacts)
-        })
-        .collect();
-    let mut offset = DVec3::ZERO;
-    let mut root = Vec::with_capacity(clip.frames());
-    root.push(clip.root_translation()[0]);
-    for f in 1..clip.frames() {
-        let planted: Vec<DVec3> = points[f - 1]
-            .iter()
-            .zip(&points[f])
-            .filter(|(a, b)| a.y.max(b.y) < 0.03 * height)
-            .map(|(a, b)| DVec3::new(b.x - a.x, 0.0, b.z - a.z))
-            .collect();
-        if !planted.is_empty() {
-            // A decoded pose that glitches moves its paws far in one frame; following them all
-            // the way would move the whole body as far, so one frame's correction is capped.
-            let step = planted.iter().sum::<DVec3>() / planted.len() as f64;
-            offset -= step.clamp_length_max(MAX_CORRECTION * height / clip.fps());
-        }
-        root.push(clip.root_translation()[f] + offset);
-    }
-    with_root(clip, root)
-}
-
 /// `clip` with the root's horizontal motion removed (height kept).
 pub fn in_place(clip: &Clip) -> Clip {
     let root = clip

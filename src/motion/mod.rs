@@ -6,6 +6,7 @@
 pub mod clip;
 pub mod fk;
 pub mod ik;
+pub mod leg;
 pub mod mirror;
 pub mod repose;
 pub mod resample;

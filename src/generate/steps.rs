@@ -1,0 +1,337 @@
+//! Planted paws and steps: the foot-skate cleanup that keeps the body's travel.
+//!
+//! A decoded walk often glides: its paws stay near the floor and move with the body instead of
+//! stepping. Moving the root back by the paws' slide (omg's first cleanup) stops the skating
+//! but also the walk: the body is held where the paws are. Here the root keeps
+//! its path and the legs do the work instead. Each paw that comes down is planted where it
+//! touches, and its leg is solved by two-bone IK ([`crate::motion::leg`]) to keep it there while
+//! the body moves on. When the body has carried on half a stride past a planted paw (or the leg
+//! can no longer reach it), the paw steps: it swings on an arc to half a stride ahead of where the
+//! decoded motion will have it when the swing ends, unless its partner on the other side of the
+//! body is in the air. A paw the decoded motion lifts (a kick, a raised paw, a jump) is its own,
+//! blended in from where it stood.
+
+use glam::DVec3;
+
+use crate::data::canonical;
+use crate::error::Result;
+use crate::motion::fk::{self, Transform};
+use crate::motion::leg::Leg;
+use crate::motion::{Clip, Skeleton};
+
+/// Height above the floor (÷ standing height) below which a decoded paw is on the floor.
+pub const DOWN: f64 = 0.03;
+
+/// Height (÷ standing height) above which a decoded paw has left the floor (the gap to
+/// [`DOWN`] keeps a paw hovering at the threshold from flickering).
+pub const UP: f64 = 0.05;
+
+/// Stride, as a fraction of the leg's length: a planted paw steps once the body has carried its
+/// decoded position half a stride away, and lands half a stride ahead.
+pub const STRIDE: f64 = 0.6;
+
+/// How long a step's swing takes, seconds.
+pub const SWING_SECONDS: f64 = 0.25;
+
+/// Height of a step's arc, as a fraction of the leg's length.
+pub const LIFT: f64 = 0.2;
+
+/// How long a paw takes to go from where it stood to its decoded motion when that lifts it,
+/// seconds.
+pub const BLEND_SECONDS: f64 = 0.15;
+
+/// Where one paw is, frame by frame.
+#[derive(Clone, Copy, Debug)]
+enum Paw {
+    /// Following the decoded motion; `from` and the frame it was released at, while blending.
+    Free { from: Option<(DVec3, usize)> },
+    /// Held where it was put down.
+    Planted(DVec3),
+    /// Stepping from `from` to `to` over `frames` frames from `start`.
+    Swing {
+        from: DVec3,
+        to: DVec3,
+        start: usize,
+        frames: usize,
+    },
+}
+
+/// `clip` (on `skeleton`, after grounding) with its paws planted and stepping; the root's path
+/// and every other joint are kept. A skeleton without two-bone legs at its contacts is returned
+/// as it is.
+pub fn plant(skeleton: &Skeleton, clip: &Clip) -> Result<Clip> {
+    let legs: Vec<Leg> = canonical::contacts_of(skeleton)
+        .into_iter()
+        .filter_map(|c| Leg::of(skeleton, c))
+        .collect();
+    let n = clip.frames();
+    if legs.is_empty() || n < 2 {
+        return Ok(clip.clone());
+    }
+    let poses: Vec<Vec<Transform>> = (0..n)
+        .map(|f| {
+            let mut w = Vec::new();
+            fk::pose_world(skeleton, clip, f, &mut w);
+            w
+        })
+        .collect();
+    let targets = targets(skeleton, clip, &legs, &poses);
+    let joints = clip.joint_count();
+    let mut rotations = clip.rotations().to_vec();
+    for (f, row) in targets.iter().enumerate() {
+        for (leg, target) in legs.iter().zip(row) {
+            let Some(target) = target else { continue };
+            let bend = poses[f][leg.upper.0].rotation * DVec3::X;
+            let (up, low, paw) = leg.reach(skeleton, &poses[f], *target, bend);
+            rotations[f * joints + leg.upper.0] = up;
+            rotations[f * joints + leg.lower.0] = low;
+            rotations[f * joints + leg.paw.0] = paw;
+        }
+    }
+    Ok(Clip::from_parts(
+        clip.fps(),
+        joints,
+        clip.root_translation().to_vec(),
+        rotations,
+        clip.animated_offsets().to_vec(),
+    ))
+}
+
+/// Per frame and leg, where its contact point goes (`None`: where the decoded pose puts it).
+fn targets(
+    skeleton: &Skeleton,
+    clip: &Clip,
+    legs: &[Leg],
+    poses: &[Vec<Transform>],
+) -> Vec<Vec<Option<DVec3>>> {
+    let n = clip.frames();
+    let h = canonical::standing_height(skeleton);
+    let frames_of = |s: f64| ((s * clip.fps()).round() as usize).max(1);
+    let (swing, blend) = (frames_of(SWING_SECONDS).max(2), frames_of(BLEND_SECONDS));
+    let tips: Vec<Vec<DVec3>> = poses
+        .iter()
+        .map(|w| legs.iter().map(|l| l.contact(w)).collect())
+        .collect();
+    let partner = partners(legs, &poses[0]);
+    let mut paws = vec![Paw::Free { from: None }; legs.len()];
+    let mut out = vec![vec![None; legs.len()]; n];
+    for f in 0..n {
+        for k in 0..legs.len() {
+            let decoded = tips[f][k];
+            let leg = &legs[k];
+            let stride = STRIDE * leg.length();
+            let lifted = decoded.y > UP * h;
+            let (next, target) = match paws[k] {
+                Paw::Free { from } => {
+                    if decoded.y < DOWN * h {
+                        (Paw::Planted(decoded), Some(decoded))
+                    } else {
+                        let blended = from.and_then(|(p, at)| {
+                            let u = (f - at) as f64 / blend as f64;
+                            (u < 1.0).then(|| p.lerp(decoded, u))
+                        });
+                        (
+                            Paw::Free {
+                                from: blended.and(from),
+                            },
+                            blended,
+                        )
+                    }
+                }
+                Paw::Planted(at) if lifted => (
+                    Paw::Free {
+                        from: Some((at, f)),
+                    },
+                    Some(at),
+                ),
+                Paw::Planted(at) => {
+                    let lag = flat(decoded - at).length();
+                    let hip = poses[f][leg.upper.0].translation;
+                    let out_of_reach = (at - hip).length() > 0.98 * leg.length() + leg.tip.length();
+                    let partner_down =
+                        partner[k].is_none_or(|p| !matches!(paws[p], Paw::Swing { .. }));
+                    if (lag > 0.5 * stride || out_of_reach) && partner_down && f + 1 < n {
+                        let end = (f + swing).min(n - 1);
+                        let ahead = tips[end][k];
+                        let travel = flat(ahead - decoded).normalize_or_zero() * 0.5 * stride;
+                        let to = DVec3::new(ahead.x, ahead.y.min(DOWN * h), ahead.z) + travel;
+                        let step = Paw::Swing {
+                            from: at,
+                            to,
+                            start: f,
+                            frames: end - f,
+                        };
+                        (step, Some(at))
+                    } else {
+                        (Paw::Planted(at), Some(at))
+                    }
+                }
+                Paw::Swing {
+                    from,
+                    to,
+                    start,
+                    frames,
+                } => {
+                    let u = (f - start) as f64 / frames as f64;
+                    let arc = from.lerp(to, smooth(u))
+                        + DVec3::Y * LIFT * leg.length() * (std::f64::consts::PI * u).sin();
+                    if u >= 1.0 {
+                        (Paw::Planted(to), Some(to))
+                    } else if lifted && decoded.y > arc.y {
+                        // The decoded motion lifts the paw higher than the step would.
+                        (
+                            Paw::Free {
+                                from: Some((arc, f)),
+                            },
+                            Some(arc),
+                        )
+                    } else {
+                        (paws[k], Some(arc))
+                    }
+                }
+            };
+            paws[k] = next;
+            out[f][k] = target;
+        }
+    }
+    out
+}
+
+/// The horizontal part of `v`.
+fn flat(v: DVec3) -> DVec3 {
+    DVec3::new(v.x, 0.0, v.z)
+}
+
+/// Smoothstep on `[0, 1]`.
+fn smooth(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * (3.0 - 2.0 * u)
+}
+
+/// Each leg's partner across the body: the other leg whose upper joint is nearest in pose `w`
+/// (the two front legs' shoulders are closer together than a shoulder and a hip).
+fn partners(legs: &[Leg], w: &[Transform]) -> Vec<Option<usize>> {
+    (0..legs.len())
+        .map(|k| {
+            let at = w[legs[k].upper.0].translation;
+            (0..legs.len()).filter(|&j| j != k).min_by(|&a, &b| {
+                let da = (w[legs[a].upper.0].translation - at).length();
+                let db = (w[legs[b].upper.0].translation - at).length();
+                da.total_cmp(&db)
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::DQuat;
+
+    use super::*;
+    use crate::species;
+
+    /// A dog whose rest pose glides forward at `speed` m/s for `seconds` at 30 fps.
+    fn gliding(speed: f64, seconds: f64) -> (Skeleton, Clip) {
+        let skeleton = species::find("dog").unwrap().skeleton().unwrap();
+        let frames = (seconds * 30.0) as usize;
+        let root = skeleton.joints()[0].offset;
+        let path: Vec<DVec3> = (0..frames)
+            .map(|f| root + DVec3::Z * speed * f as f64 / 30.0)
+            .collect();
+        let rotations = vec![DQuat::IDENTITY; frames * skeleton.len()];
+        let clip = Clip::new(30.0, skeleton.len(), path, rotations).unwrap();
+        (skeleton, clip)
+    }
+
+    /// Per frame, the contact points of the legs.
+    fn contacts(skeleton: &Skeleton, clip: &Clip) -> Vec<Vec<DVec3>> {
+        let legs: Vec<Leg> = canonical::contacts_of(skeleton)
+            .into_iter()
+            .filter_map(|c| Leg::of(skeleton, c))
+            .collect();
+        let mut w = Vec::new();
+        (0..clip.frames())
+            .map(|f| {
+                fk::pose_world(skeleton, clip, f, &mut w);
+                legs.iter().map(|l| l.contact(&w)).collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_gliding_walk_keeps_its_travel_and_its_paws_step_instead_of_sliding() {
+        let (skeleton, clip) = gliding(0.8, 4.0);
+        let out = plant(&skeleton, &clip).unwrap();
+        assert_eq!(out.root_translation(), clip.root_translation());
+        let h = canonical::standing_height(&skeleton);
+        let paws = contacts(&skeleton, &out);
+        let (mut slide, mut down, mut lifts) = (0.0, 0, vec![0usize; 4]);
+        for f in 1..paws.len() {
+            for k in 0..4 {
+                let (a, b) = (paws[f - 1][k], paws[f][k]);
+                if a.y.max(b.y) < DOWN * h {
+                    slide += flat(b - a).length();
+                    down += 1;
+                }
+                if b.y > 2.0 * UP * h && a.y <= 2.0 * UP * h {
+                    lifts[k] += 1;
+                }
+            }
+        }
+        // 3.2 m of travel: every paw steps several times, and a paw on the floor stays put.
+        assert!(lifts.iter().all(|&l| l >= 4), "steps per paw {lifts:?}");
+        assert!(
+            slide / down as f64 * 30.0 < 0.02,
+            "paws slide {} m/s",
+            slide / down as f64 * 30.0
+        );
+        // Each paw follows the body: it ends within a stride of where the glide put it.
+        let end = contacts(&skeleton, &clip).pop().unwrap();
+        for (p, q) in paws.last().unwrap().iter().zip(&end) {
+            assert!(flat(*p - *q).length() < STRIDE * 0.6, "{p} vs {q}");
+        }
+    }
+
+    #[test]
+    fn a_standing_animal_keeps_its_paws_and_a_lifted_paw_is_its_own() {
+        let (skeleton, still) = gliding(0.0, 2.0);
+        let out = plant(&skeleton, &still).unwrap();
+        let (a, b) = (contacts(&skeleton, &still), contacts(&skeleton, &out));
+        for (p, q) in a.iter().flatten().zip(b.iter().flatten()) {
+            assert!((*p - *q).length() < 1e-6, "{p} vs {q}");
+        }
+        // The right hind paw kicks from frame 20 to 44: once blended in, it is the decoded one.
+        let lifts: Vec<[f64; 4]> = (0..60)
+            .map(|f| {
+                [
+                    0.0,
+                    if (20..44).contains(&f) { 0.15 } else { 0.0 },
+                    0.0,
+                    0.0,
+                ]
+            })
+            .collect();
+        let kick = crate::generate::limbs::raise(&skeleton, &still, &lifts).unwrap();
+        let out = plant(&skeleton, &kick).unwrap();
+        let paw = skeleton.roles().unwrap().primal[2];
+        let k = canonical::contacts_of(&skeleton)
+            .iter()
+            .position(|&c| c == paw)
+            .unwrap();
+        let (a, b) = (contacts(&skeleton, &kick), contacts(&skeleton, &out));
+        for f in 28..44 {
+            assert!(
+                (a[f][k] - b[f][k]).length() < 1e-6,
+                "frame {f}: {} vs {}",
+                a[f][k],
+                b[f][k]
+            );
+        }
+        // The other paws stayed where they stood.
+        for f in 0..60 {
+            for j in (0..4).filter(|&j| j != k) {
+                assert!((b[f][j] - b[0][j]).length() < 1e-6);
+            }
+        }
+    }
+}
