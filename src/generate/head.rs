@@ -4,8 +4,8 @@
 //! The network carries little of it across (a bowing human came out as a dog whose head sank
 //! 4 % of its height, where the check asks for 25 %). Each library window stores its head's
 //! height per frame; the drop below the source's upright level is put on the animal by pitching
-//! its neck (the head's parent joint) about the body's left–right axis, the angle found as for a
-//! paw lift ([`super::limbs::reach`]).
+//! its neck (the head's parent joint) about the body's left–right axis, the angle found by a scan
+//! and bisection ([`reach`]).
 
 use glam::{DQuat, DVec3};
 
@@ -13,8 +13,6 @@ use crate::error::Result;
 use crate::motion::fk::{self, Transform};
 use crate::motion::repose::body_right;
 use crate::motion::{Clip, Skeleton};
-
-use super::limbs::reach;
 
 /// Drop (÷ the source's standing height) below its upright level that is ignored: a walk's
 /// bob, a tired slouch.
@@ -107,6 +105,41 @@ pub fn rest_height(skeleton: &Skeleton) -> f64 {
     })
 }
 
+/// Widest pitch tried, radians.
+const MAX_SWING: f64 = 1.6;
+
+/// The smallest swing angle in `[0, MAX_SWING]` at which `height(angle)` rises `want` above
+/// `height(0)`: scanned in steps of 0.05 rad, then bisected inside the first step that gets
+/// there; the angle of the highest rise when none does (a folded leg's tip rises and falls
+/// again as it swings on, so the widest swing is not the highest).
+pub fn reach(height: impl Fn(f64) -> f64, want: f64) -> f64 {
+    const STEPS: usize = 32;
+    let base = height(0.0);
+    let (mut best, mut best_angle) = (0.0, 0.0);
+    let mut prev = 0.0;
+    for k in 1..=STEPS {
+        let a = MAX_SWING * k as f64 / STEPS as f64;
+        let rise = height(a) - base;
+        if rise >= want {
+            let (mut lo, mut hi) = (prev, a);
+            for _ in 0..20 {
+                let mid = 0.5 * (lo + hi);
+                if height(mid) - base < want {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return hi;
+        }
+        if rise > best {
+            (best, best_angle) = (rise, a);
+        }
+        prev = a;
+    }
+    best_angle
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +175,15 @@ mod tests {
                 .count();
             assert_eq!(changed, 1, "{name}");
         }
+    }
+
+    #[test]
+    fn the_first_swing_that_reaches_wins_and_the_highest_when_none_does() {
+        // A tip that rises to 1 at 0.8 rad and falls after.
+        let arc = |a: f64| 1.0 - (a - 0.8).powi(2);
+        let base = arc(0.0);
+        assert!((arc(reach(arc, 0.2)) - base - 0.2).abs() < 1e-6);
+        assert!(reach(arc, 0.2) < 0.8);
+        assert!((reach(arc, 5.0) - 0.8).abs() < 0.06);
     }
 }

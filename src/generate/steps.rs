@@ -8,7 +8,7 @@
 //! the body moves on. When the body has carried on half a stride past a planted paw (or the leg
 //! can no longer reach it), the paw steps: it swings on an arc to half a stride ahead of where the
 //! decoded motion will have it when the swing ends, unless its partner on the other side of the
-//! body is in the air. A paw the decoded motion lifts (a kick, a raised paw, a jump) is its own,
+//! body is not planted. A paw the decoded motion lifts (a kick, a raised paw, a jump) is its own,
 //! blended in from where it stood.
 
 use glam::DVec3;
@@ -24,7 +24,16 @@ pub const DOWN: f64 = 0.03;
 
 /// Height (÷ standing height) above which a decoded paw has left the floor (the gap to
 /// [`DOWN`] keeps a paw hovering at the threshold from flickering).
-pub const UP: f64 = 0.05;
+pub const UP: f64 = 0.12;
+
+/// A decoded paw below this height (÷ standing height) that barely moves up or down
+/// ([`HOVER_SPEED`]) stands too: the decoder often leaves a supporting paw floating a few
+/// centimetres up, and it is put on the floor.
+pub const HOVER: f64 = 0.09;
+
+/// Vertical speed (standing heights per second) below which a low paw counts as standing, and
+/// above which a planted paw that the decoded motion lifts past [`HOVER`] is let go before [`UP`].
+pub const HOVER_SPEED: f64 = 0.3;
 
 /// Stride, as a fraction of the leg's length: a planted paw steps once the body has carried its
 /// decoded position half a stride away, and lands half a stride ahead.
@@ -113,6 +122,11 @@ fn targets(
         .map(|w| legs.iter().map(|l| l.contact(w)).collect())
         .collect();
     let partner = partners(legs, &poses[0]);
+    // Each paw's height when it stands: its contact point's height at rest over the lowest one's.
+    let rest = fk::rest_world(skeleton);
+    let rest_y: Vec<f64> = legs.iter().map(|l| l.contact(&rest).y).collect();
+    let lowest = rest_y.iter().copied().fold(f64::INFINITY, f64::min);
+    let floor: Vec<f64> = rest_y.iter().map(|y| y - lowest).collect();
     let mut paws = vec![Paw::Free { from: None }; legs.len()];
     let mut out = vec![vec![None; legs.len()]; n];
     for f in 0..n {
@@ -120,11 +134,20 @@ fn targets(
             let decoded = tips[f][k];
             let leg = &legs[k];
             let stride = STRIDE * leg.length();
-            let lifted = decoded.y > UP * h;
+            let rise = if f > 0 {
+                (decoded.y - tips[f - 1][k].y) * clip.fps()
+            } else {
+                0.0
+            };
+            let above = decoded.y - floor[k];
+            let lifted = above > UP * h || (above > HOVER * h && rise > HOVER_SPEED * h);
+            let standing = above < DOWN * h || (above < HOVER * h && rise.abs() < HOVER_SPEED * h);
             let (next, target) = match paws[k] {
                 Paw::Free { from } => {
-                    if decoded.y < DOWN * h {
-                        (Paw::Planted(decoded), Some(decoded))
+                    if standing {
+                        // Put down on the floor where it is.
+                        let at = DVec3::new(decoded.x, floor[k], decoded.z);
+                        (Paw::Planted(at), Some(at))
                     } else {
                         let blended = from.and_then(|(p, at)| {
                             let u = (f - at) as f64 / blend as f64;
@@ -154,7 +177,7 @@ fn targets(
                         let end = (f + swing).min(n - 1);
                         let ahead = tips[end][k];
                         let travel = flat(ahead - decoded).normalize_or_zero() * 0.5 * stride;
-                        let to = DVec3::new(ahead.x, ahead.y.min(DOWN * h), ahead.z) + travel;
+                        let to = DVec3::new(ahead.x, floor[k], ahead.z) + travel;
                         let step = Paw::Swing {
                             from: at,
                             to,
@@ -273,7 +296,7 @@ mod tests {
                     slide += flat(b - a).length();
                     down += 1;
                 }
-                if b.y > 2.0 * UP * h && a.y <= 2.0 * UP * h {
+                if b.y > HOVER * h && a.y <= HOVER * h {
                     lifts[k] += 1;
                 }
             }
