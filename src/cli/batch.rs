@@ -27,8 +27,9 @@ pub struct BatchArgs {
     /// Tasks run at once (default: the number of CPU cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Run the I-th of N equal parts of the tasks, e.g. 2/8 (for render farms).
-    #[arg(long, value_name = "I/N")]
+    /// Run the I-th of N equal parts of the tasks, e.g. 2/8 (for render farms), or `auto`: the
+    /// array index of the Slurm, Grid Engine or Kubernetes job this runs in (or OMG_SHARD=I/N).
+    #[arg(long, value_name = "I/N|auto")]
     shard: Option<String>,
     /// Check the job file and list the tasks and files without generating.
     #[arg(long)]
@@ -77,7 +78,10 @@ pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
         ..Layer::default()
     };
     let file = jobs::read(&args.job_file, &registry, &overrides)?;
-    let shard = args.shard.as_deref().map(str::parse::<Shard>).transpose()?;
+    let (shard, found) = shard::resolve(args.shard.as_deref(), &|k| std::env::var(k).ok())?;
+    if let Some(found) = &found {
+        eprintln!("omg: {found}");
+    }
     let out = match (&args.out, &file.out) {
         (Some(o), _) => o.clone(),
         (None, Some(o)) => o.clone(),
