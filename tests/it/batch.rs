@@ -559,6 +559,65 @@ species = ["dog"]
 }
 
 #[test]
+fn shard_auto_reads_the_schedulers_array_index() {
+    // A dry run lists a shard's tasks without the text model.
+    let dir = scratch();
+    let jobs = write(dir.path(), "jobs.toml", SMALL);
+    let out = dir.path().join("out");
+    let run = |shard: &str, env: &[(&str, &str)]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_omg"));
+        c.args([
+            "batch",
+            jobs.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--dry-run", "--shard", shard])
+        .current_dir(super::util::root());
+        for k in [
+            "SLURM_ARRAY_TASK_ID",
+            "SLURM_ARRAY_TASK_MIN",
+            "SLURM_ARRAY_TASK_MAX",
+            "SLURM_ARRAY_TASK_COUNT",
+            "SLURM_ARRAY_TASK_STEP",
+            "SGE_TASK_ID",
+            "JOB_COMPLETION_INDEX",
+            "OMG_SHARD_COUNT",
+            "OMG_SHARD",
+        ] {
+            c.env_remove(k);
+        }
+        c.envs(env.iter().copied()).output().unwrap()
+    };
+    let explicit = run("2/4", &[]);
+    assert!(explicit.status.success(), "{}", text(&explicit));
+    let slurm = [
+        ("SLURM_ARRAY_TASK_ID", "2"),
+        ("SLURM_ARRAY_TASK_MIN", "1"),
+        ("SLURM_ARRAY_TASK_MAX", "4"),
+    ];
+    let k8s = [("JOB_COMPLETION_INDEX", "1"), ("OMG_SHARD_COUNT", "4")];
+    for (env, name) in [(&slurm[..], "Slurm"), (&k8s[..], "Kubernetes")] {
+        let auto = run("auto", env);
+        assert!(auto.status.success(), "{}", text(&auto));
+        assert_eq!(auto.stdout, explicit.stdout, "{name}");
+        let said = String::from_utf8_lossy(&auto.stderr);
+        assert!(
+            said.contains(&format!("omg: shard 2/4 from {name}")),
+            "{said}"
+        );
+    }
+    // Nothing to read, or a --shard that disagrees with the scheduler: exit 2, nothing written.
+    let none = run("auto", &[]);
+    assert_eq!(none.status.code(), Some(2), "{}", text(&none));
+    assert!(String::from_utf8_lossy(&none.stderr).contains("no scheduler's array index"));
+    let clash = run("3/4", &slurm);
+    assert_eq!(clash.status.code(), Some(2), "{}", text(&clash));
+    assert!(String::from_utf8_lossy(&clash.stderr).contains("--shard 3/4 disagrees"));
+    assert!(!out.exists());
+}
+
+#[test]
 fn bad_job_files_name_line_and_column_and_write_nothing() {
     let dir = scratch();
     let cases: [(&str, &str, &str); 9] = [
