@@ -269,7 +269,8 @@ mod tests {
 
     #[test]
     fn schedulers_array_indices_become_shards() {
-        let cases: &[(&[(&str, &str)], &str, (usize, usize))] = &[
+        type Case<'a> = (&'a [(&'a str, &'a str)], &'a str, (usize, usize));
+        let cases: &[Case] = &[
             (
                 &[
                     ("SLURM_ARRAY_TASK_ID", "3"),
