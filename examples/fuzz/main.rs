@@ -23,7 +23,7 @@ mod targets;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use mutate::{mutate, Rng};
+use mutate::{mutate, pick, Rng};
 use targets::{Kind, Outcome};
 
 /// Largest mutant run, bytes (bigger ones are cut: the readers' size limits have tests of their own).
@@ -109,13 +109,13 @@ fn main() -> std::process::ExitCode {
             return std::process::ExitCode::from(2);
         }
     };
-    let mut rng = Rng::new(a.seed);
+    let mut rng = Rng(a.seed);
     let mut tallies: Vec<(Kind, Tally)> =
         Kind::ALL.iter().map(|&k| (k, Tally::default())).collect();
     let (start, mut kept, mut failures) = (Instant::now(), 0usize, 0usize);
     let mut case = 0u64;
     while start.elapsed() < a.budget {
-        let seed = rng.pick(&seeds);
+        let seed = pick(&mut rng, &seeds);
         let mut input = mutate(&seed.bytes, &mut rng);
         input.truncate(MAX_INPUT);
         let current = a.out.join(format!("current.{}", seed.kind.extension()));

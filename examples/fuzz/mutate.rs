@@ -1,33 +1,11 @@
 //! Structured mutation of seed files: a small deterministic generator, byte edits, and text edits
 //! that know about numbers, lines and words (the shapes of BVH, TOML and `.npy` headers).
 
-/// SplitMix64: a small deterministic generator (the same seed gives the same cases).
-pub struct Rng(u64);
+pub use omg::rng::Rng;
 
-impl Rng {
-    /// A generator started at `seed`.
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed)
-    }
-
-    /// The next 64 random bits.
-    pub fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// A number in `0..n` (`n` > 0).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-
-    /// One of `items`.
-    pub fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
-        &items[self.below(items.len())]
-    }
+/// One of `items`, chosen by `rng`.
+pub fn pick<'a, T>(rng: &mut Rng, items: &'a [T]) -> &'a T {
+    &items[rng.below(items.len())]
 }
 
 /// Numbers that break parsers and the arithmetic after them.
@@ -103,7 +81,7 @@ fn flip_bit(b: &mut [u8], rng: &mut Rng) {
 fn set_byte(b: &mut [u8], rng: &mut Rng) {
     if !b.is_empty() {
         let i = rng.below(b.len());
-        b[i] = *rng.pick(BYTES);
+        b[i] = *pick(rng, BYTES);
     }
 }
 
@@ -158,13 +136,13 @@ fn replace_number(b: &mut Vec<u8>, rng: &mut Rng) {
     if spans.is_empty() {
         return insert_number(b, rng);
     }
-    let (s, e) = *rng.pick(&spans);
-    b.splice(s..e, rng.pick(NUMBERS).bytes());
+    let (s, e) = *pick(rng, &spans);
+    b.splice(s..e, pick(rng, NUMBERS).bytes());
 }
 
 fn insert_number(b: &mut Vec<u8>, rng: &mut Rng) {
     let at = rng.below(b.len() + 1);
-    let text = format!(" {} ", rng.pick(NUMBERS));
+    let text = format!(" {} ", pick(rng, NUMBERS));
     b.splice(at..at, text.into_bytes());
 }
 
@@ -180,7 +158,7 @@ fn line_edit(b: &mut Vec<u8>, rng: &mut Rng) {
             lines.remove(i);
         }
         1 => {
-            let times = *rng.pick(&[1usize, 2, 10, 1000]);
+            let times = *pick(rng, &[1usize, 2, 10, 1000]);
             let line = lines[i].clone();
             for _ in 0..times {
                 lines.insert(i, line.clone());
@@ -212,8 +190,8 @@ fn swap_words(b: &mut Vec<u8>, rng: &mut Rng) {
     if words.len() < 2 {
         return;
     }
-    let (fs, fe) = *rng.pick(&words);
-    let (ts, te) = *rng.pick(&words);
+    let (fs, fe) = *pick(rng, &words);
+    let (ts, te) = *pick(rng, &words);
     let word = b[fs..fe].to_vec();
     b.splice(ts..te, word);
 }
@@ -225,7 +203,7 @@ mod tests {
     #[test]
     fn the_same_seed_gives_the_same_mutants() {
         let seed = b"OFFSET 0 10 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n";
-        let (mut a, mut b) = (Rng::new(7), Rng::new(7));
+        let (mut a, mut b) = (Rng(7), Rng(7));
         for _ in 0..100 {
             assert_eq!(mutate(seed, &mut a), mutate(seed, &mut b));
         }

@@ -105,19 +105,11 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
                 FRONT_FORWARD * forward
             };
             let target = leg.contact(&w) + (DVec3::Y + along) * want[k];
-            let (up, low, paw) = leg.reach(skeleton, &w, target, right);
-            rotations[f * joints + leg.upper.0] = up;
-            rotations[f * joints + leg.lower.0] = low;
-            rotations[f * joints + leg.paw.0] = paw;
+            let q = leg.reach(skeleton, &w, target, right);
+            leg.set(&mut rotations[f * joints..(f + 1) * joints], q);
         }
     }
-    Ok(Clip::from_parts(
-        clip.fps(),
-        joints,
-        clip.root_translation().to_vec(),
-        rotations,
-        clip.animated_offsets().to_vec(),
-    ))
+    Ok(clip.with_rotations(rotations))
 }
 
 #[cfg(test)]

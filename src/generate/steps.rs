@@ -91,19 +91,11 @@ pub fn plant(skeleton: &Skeleton, clip: &Clip) -> Result<Clip> {
         for (leg, target) in legs.iter().zip(row) {
             let Some(target) = target else { continue };
             let bend = poses[f][leg.upper.0].rotation * DVec3::X;
-            let (up, low, paw) = leg.reach(skeleton, &poses[f], *target, bend);
-            rotations[f * joints + leg.upper.0] = up;
-            rotations[f * joints + leg.lower.0] = low;
-            rotations[f * joints + leg.paw.0] = paw;
+            let q = leg.reach(skeleton, &poses[f], *target, bend);
+            leg.set(&mut rotations[f * joints..(f + 1) * joints], q);
         }
     }
-    Ok(Clip::from_parts(
-        clip.fps(),
-        joints,
-        clip.root_translation().to_vec(),
-        rotations,
-        clip.animated_offsets().to_vec(),
-    ))
+    Ok(clip.with_rotations(rotations))
 }
 
 /// Per frame and leg, where its contact point goes (`None`: where the decoded pose puts it).

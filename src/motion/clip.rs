@@ -194,6 +194,16 @@ impl Clip {
         }
     }
 
+    /// This clip with its local rotations replaced by `rotations` (`frames × joints`, unit
+    /// quaternions, as [`Clip::rotations`]); root path and offset tracks kept.
+    pub(crate) fn with_rotations(&self, rotations: Vec<DQuat>) -> Clip {
+        debug_assert_eq!(rotations.len(), self.rotations.len());
+        Clip {
+            rotations,
+            ..self.clone()
+        }
+    }
+
     /// All offset tracks, one entry per joint.
     pub(crate) fn animated_offsets(&self) -> &[Option<Vec<DVec3>>] {
         &self.animated_offsets

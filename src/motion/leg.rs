@@ -52,6 +52,14 @@ impl Leg {
         })
     }
 
+    /// Writes the `(upper, lower, paw)` local rotations `q` of [`Leg::reach`] into `pose`, one
+    /// frame's rotations (a joint each).
+    pub fn set(&self, pose: &mut [DQuat], q: (DQuat, DQuat, DQuat)) {
+        pose[self.upper.0] = q.0;
+        pose[self.lower.0] = q.1;
+        pose[self.paw.0] = q.2;
+    }
+
     /// Hip-to-paw reach of the straight leg, metres.
     pub fn length(&self) -> f64 {
         self.thigh + self.shin
@@ -132,12 +140,9 @@ mod tests {
         leg: &Leg,
         q: (DQuat, DQuat, DQuat),
     ) -> Vec<Transform> {
-        let n = clip.joint_count();
         let mut rotations = clip.rotations().to_vec();
-        rotations[leg.upper.0] = q.0;
-        rotations[leg.lower.0] = q.1;
-        rotations[leg.paw.0] = q.2;
-        let c = Clip::new(clip.fps(), n, clip.root_translation().to_vec(), rotations).unwrap();
+        leg.set(&mut rotations, q);
+        let c = clip.with_rotations(rotations);
         let mut w = Vec::new();
         fk::pose_world(skeleton, &c, 0, &mut w);
         w
