@@ -219,7 +219,7 @@ pub fn generate(
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     let mut clip = post::ground(&skeleton, &clip);
     if req.clean_feet {
-        clip = steps::plant(&skeleton, &clip)?;
+        clip = steps::plant(&skeleton, &clip);
     }
     if req.in_place {
         clip = post::in_place(&clip);

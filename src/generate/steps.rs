@@ -2,10 +2,10 @@
 //!
 //! A decoded walk often glides: its paws stay near the floor and move with the body instead of
 //! stepping. Moving the root back by the paws' slide (omg's first cleanup) stops the skating
-//! but also the walk: the body is held where the paws are. Here the root keeps
-//! its path and the legs do the work instead. Each paw that comes down is planted where it
-//! touches, and its leg is solved by two-bone IK ([`crate::motion::leg`]) to keep it there while
-//! the body moves on. When the body has carried on half a stride past a planted paw (or the leg
+//! but also the walk: the body is held where the paws are. Here the root keeps its path and the
+//! legs do the work instead. Each paw that comes down is planted on the floor where it touches,
+//! and its leg is solved by two-bone IK ([`crate::motion::leg`]) to keep it there while the body
+//! moves on. When the body has carried on half a stride past a planted paw (or the leg
 //! can no longer reach it), the paw steps: it swings on an arc to half a stride ahead of where the
 //! decoded motion will have it when the swing ends, unless its partner on the other side of the
 //! body is not planted. A paw the decoded motion lifts (a kick, a raised paw, a jump) is its own,
@@ -14,12 +14,12 @@
 use glam::DVec3;
 
 use crate::data::canonical;
-use crate::error::Result;
 use crate::motion::fk::{self, Transform};
 use crate::motion::leg::Leg;
 use crate::motion::{Clip, Skeleton};
 
-/// Height above the floor (÷ standing height) below which a decoded paw is on the floor.
+/// Height above its standing level (the paw's rest clearance), ÷ standing height, below which a
+/// decoded paw is on the floor.
 pub const DOWN: f64 = 0.03;
 
 /// Height (÷ standing height) above which a decoded paw has left the floor (the gap to
@@ -68,14 +68,14 @@ enum Paw {
 /// `clip` (on `skeleton`, after grounding) with its paws planted and stepping; the root's path
 /// and every other joint are kept. A skeleton without two-bone legs at its contacts is returned
 /// as it is.
-pub fn plant(skeleton: &Skeleton, clip: &Clip) -> Result<Clip> {
+pub fn plant(skeleton: &Skeleton, clip: &Clip) -> Clip {
     let legs: Vec<Leg> = canonical::contacts_of(skeleton)
         .into_iter()
         .filter_map(|c| Leg::of(skeleton, c))
         .collect();
     let n = clip.frames();
     if legs.is_empty() || n < 2 {
-        return Ok(clip.clone());
+        return clip.clone();
     }
     let poses: Vec<Vec<Transform>> = (0..n)
         .map(|f| {
@@ -95,7 +95,7 @@ pub fn plant(skeleton: &Skeleton, clip: &Clip) -> Result<Clip> {
             leg.set(&mut rotations[f * joints..(f + 1) * joints], q);
         }
     }
-    Ok(clip.with_rotations(rotations))
+    clip.with_rotations(rotations)
 }
 
 /// Per frame and leg, where its contact point goes (`None`: where the decoded pose puts it).
@@ -276,7 +276,7 @@ mod tests {
     #[test]
     fn a_gliding_walk_keeps_its_travel_and_its_paws_step_instead_of_sliding() {
         let (skeleton, clip) = gliding(0.8, 4.0);
-        let out = plant(&skeleton, &clip).unwrap();
+        let out = plant(&skeleton, &clip);
         assert_eq!(out.root_translation(), clip.root_translation());
         let h = canonical::standing_height(&skeleton);
         let paws = contacts(&skeleton, &out);
@@ -310,7 +310,7 @@ mod tests {
     #[test]
     fn a_standing_animal_keeps_its_paws_and_a_lifted_paw_is_its_own() {
         let (skeleton, still) = gliding(0.0, 2.0);
-        let out = plant(&skeleton, &still).unwrap();
+        let out = plant(&skeleton, &still);
         let (a, b) = (contacts(&skeleton, &still), contacts(&skeleton, &out));
         for (p, q) in a.iter().flatten().zip(b.iter().flatten()) {
             assert!((*p - *q).length() < 1e-6, "{p} vs {q}");
@@ -327,7 +327,7 @@ mod tests {
             })
             .collect();
         let kick = crate::generate::limbs::raise(&skeleton, &still, &lifts).unwrap();
-        let out = plant(&skeleton, &kick).unwrap();
+        let out = plant(&skeleton, &kick);
         let paw = skeleton.roles().unwrap().primal[2];
         let k = canonical::contacts_of(&skeleton)
             .iter()
