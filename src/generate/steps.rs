@@ -8,7 +8,7 @@
 //! moves on. When the body has carried on half a stride past a planted paw (or the leg
 //! can no longer reach it), the paw steps: it swings on an arc to half a stride ahead of where the
 //! decoded motion will have it when the swing ends, unless its partner on the other side of the
-//! body is not planted. A paw the decoded motion lifts (a kick, a raised paw, a jump) is its own,
+//! body is mid-step. A paw the decoded motion lifts (a kick, a raised paw, a jump) is its own,
 //! blended in from where it stood.
 
 use glam::DVec3;
@@ -163,6 +163,7 @@ fn targets(
                     let lag = flat(decoded - at).length();
                     let hip = poses[f][leg.upper.0].translation;
                     let out_of_reach = (at - hip).length() > 0.98 * leg.length() + leg.tip.length();
+                    // Its partner across the body must not be mid-step.
                     let partner_down =
                         partner[k].is_none_or(|p| !matches!(paws[p], Paw::Swing { .. }));
                     if (lag > 0.5 * stride || out_of_reach) && partner_down && f + 1 < n {
