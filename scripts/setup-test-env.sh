@@ -2,8 +2,9 @@
 # Installs the tools the Python/Node test harness (tests/python, tests/js) validates omg's outputs with:
 #   <repo>/.venv            python3.11 venv with tests/python/requirements.txt (usd-core, bpy, numpy, pytest)
 #   <repo>/tests/js/node_modules   gltf-validator via `npm ci` (exact version from package-lock.json)
-#   chromium, ffmpeg               Debian's packages (apt-get): a headless browser for the dailies page,
-#                                  the MP4 encoder (and ffprobe) for previews
+#   chromium, ffmpeg, slurm-wlm, munge   Debian's packages (apt-get): a headless browser for the
+#                                  dailies page, the MP4 encoder (and ffprobe) for previews, a
+#                                  Slurm cluster for the farm tests
 # Idempotent: each step is skipped when its stamp (keyed on the hash of its input files) is current.
 # Run from anywhere. Needs network access to PyPI and the npm registry on the first run.
 # Env: PYTHON (default: python3.11, else python3; must be CPython 3.11 because bpy 5.0.1 is cp311-only).
@@ -39,7 +40,8 @@ fi
 REQ_HASH="$(hash_of "$REQ")"
 PY_STAMP="$VENV/.omg-requirements.sha256"
 if [[ -f "$PY_STAMP" && "$(cat "$PY_STAMP")" == "$REQ_HASH" ]] \
-    && "$VENV/bin/python" -c 'import pxr, bpy, numpy, pytest' >/dev/null 2>&1; then
+    && "$VENV/bin/python" -c 'import pxr, bpy, numpy, pytest' >/dev/null 2>&1 \
+    && [[ -x "$VENV/bin/openjd" ]]; then
     log "python requirements already installed (stamp $REQ_HASH)"
 else
     log "installing $REQ into $VENV (bpy is a ~370 MB wheel; this takes a minute)"
@@ -66,23 +68,25 @@ else
     log "gltf-validator $(node -p "require('$JS_DIR/node_modules/gltf-validator/package.json').version") installed"
 fi
 
-# ---------- Browser and video ----------
-# Debian's chromium opens the dailies page headless (tests/python/test_dailies.py); ffmpeg encodes
-# and ffprobe reads back MP4 previews (tests/python/test_previews.py).
-if command -v chromium >/dev/null 2>&1 && command -v ffmpeg >/dev/null 2>&1; then
-    log "chromium and ffmpeg already installed ($(chromium --version 2>/dev/null | head -1))"
+# ---------- Debian packages ----------
+# chromium opens the dailies page headless (tests/python/test_dailies.py); ffmpeg encodes and
+# ffprobe reads back MP4 previews (tests/python/test_previews.py); slurm-wlm and munge make the
+# single-node Slurm cluster of tests/python/test_farm.py (tests/farm/slurm-cluster.sh).
+if command -v chromium >/dev/null 2>&1 && command -v ffmpeg >/dev/null 2>&1 \
+    && command -v slurmctld >/dev/null 2>&1 && command -v munged >/dev/null 2>&1; then
+    log "chromium, ffmpeg, slurm and munge already installed ($(chromium --version 2>/dev/null | head -1))"
 else
     SUDO=""
     if [[ "$(id -u)" != "0" ]]; then
         if command -v sudo >/dev/null 2>&1; then SUDO="sudo"; else
-            log "ERROR: chromium or ffmpeg is missing and installing them needs root (apt-get install chromium ffmpeg)"
+            log "ERROR: a Debian package is missing and installing it needs root (apt-get install chromium ffmpeg slurm-wlm munge)"
             exit 1
         fi
     fi
-    log "installing chromium and ffmpeg with apt-get (Debian's packages)"
+    log "installing chromium, ffmpeg, slurm-wlm and munge with apt-get (Debian's packages)"
     $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium ffmpeg >/dev/null
-    log "installed $(chromium --version 2>/dev/null | head -1), $(ffmpeg -version 2>/dev/null | head -1)"
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium ffmpeg slurm-wlm munge >/dev/null
+    log "installed $(chromium --version 2>/dev/null | head -1), $(ffmpeg -version 2>/dev/null | head -1), $(slurmctld -V 2>/dev/null)"
 fi
 
 log "done. Run: $VENV/bin/python -m pytest $REPO/tests/python -q"

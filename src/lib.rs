@@ -2,7 +2,7 @@
 //!
 //! A map of the code, each layer using only the ones above it
 //! (motion ← io ← {data, preview} ← species ← text ← model ← {train, generate} ← {batch, eval}
-//! ← the binary's `cli`):
+//! ← farm ← the binary's `cli`):
 //! - [`motion`]: the data model. [`Skeleton`], [`Clip`], rotations, forward kinematics, resampling,
 //!   skeleton files (`skeletons/*.toml`).
 //! - [`io`]: file formats. BVH in and out, glTF binary and USD ASCII out, atomic writes.
@@ -20,6 +20,7 @@
 //! - [`batch`]: task settings, job files, tasks, manifests, resume, shards (`omg batch`).
 //! - [`eval`]: the independent evaluator, metrics, protocols, the semantic suite, and whole
 //!   evaluations as `omg eval` runs them ([`eval::run`]).
+//! - [`farm`]: submission files for render-farm schedulers (Slurm, Open Job Description).
 //! - [`rng`]: the seeded generator every stage shares.
 //! - [`error`]: the library's [`Error`].
 //!
@@ -31,6 +32,7 @@ pub mod batch;
 pub mod data;
 pub mod error;
 pub mod eval;
+pub mod farm;
 pub mod generate;
 pub mod io;
 pub mod model;

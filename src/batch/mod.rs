@@ -8,10 +8,12 @@
 //! - [`task`]: one task's key, record, generation and files.
 //! - [`shard`]: `--shard I/N`.
 //! - [`manifest`]: the manifest, the resume journal and shard merging.
+//! - [`lock`]: one live run per shard of an output folder.
 //! - [`dailies`]: the `index.html` review page of a run's previews.
 
 pub mod dailies;
 pub mod jobs;
+pub mod lock;
 pub mod manifest;
 pub mod run;
 pub mod settings;

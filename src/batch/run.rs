@@ -21,6 +21,7 @@ use crate::text::cache::{self as text_cache, CachedEncoder};
 use crate::text::encoder::{self, TextEncoder};
 
 use super::jobs::{JobFile, MotionSpec, Task};
+use super::lock::{Holder, Lock};
 use super::manifest::{files_intact, sha256, Journal, Manifest, Status, TaskRecord};
 use super::shard::{selected, Shard};
 use super::task::{self, key};
@@ -143,6 +144,12 @@ pub fn run(
     let tasks = selected(file, opts.shard);
     let manifest = manifest_path(&opts.out, opts.shard);
     let journal = journal_path(&opts.out, opts.shard);
+    if !opts.allow_symlinks {
+        refuse_links(&opts.out)?;
+    }
+    let tag = opts.shard.map_or("all".to_string(), Shard::tag);
+    let me = Holder::this(&|name| std::env::var(name).ok());
+    let lock = Lock::acquire(&opts.out, &format!("running-{tag}.json"), &me)?;
     let previous = if opts.force {
         HashMap::new()
     } else {
@@ -169,9 +176,6 @@ pub fn run(
         tasks: tasks.len(),
         skipped,
     });
-    if !opts.allow_symlinks {
-        refuse_links(&opts.out)?;
-    }
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     // Temporary files of an earlier run that was killed mid-write.
     io::atomic::remove_stale(&opts.out);
@@ -213,6 +217,7 @@ pub fn run(
         super::dailies::write(&opts.out)?;
     }
     let _ = std::fs::remove_file(&journal);
+    drop(lock);
     let _ = std::fs::remove_dir(opts.out.join(".omg"));
     report(&Event::Finished {
         done: summary.done,

@@ -82,13 +82,14 @@ impl fmt::Display for Found {
 }
 
 /// The variables [`from_environment`] looks for, for messages.
-pub const LOOKED_FOR: &str = "SLURM_ARRAY_TASK_ID with SLURM_ARRAY_TASK_MIN/MAX or \
-     SLURM_ARRAY_TASK_COUNT (Slurm), SGE_TASK_ID with SGE_TASK_FIRST/LAST/STEPSIZE (Grid Engine), \
+pub const LOOKED_FOR: &str = "SLURM_ARRAY_TASK_ID with OMG_SHARD_COUNT, \
+     SLURM_ARRAY_TASK_MIN/MAX or SLURM_ARRAY_TASK_COUNT (Slurm), SGE_TASK_ID with SGE_TASK_FIRST/LAST/STEPSIZE (Grid Engine), \
      JOB_COMPLETION_INDEX with OMG_SHARD_COUNT (Kubernetes indexed Jobs), OMG_SHARD=I/N";
 
 /// The shard of the array job this process runs in, read through `var` (the environment):
-/// Slurm (`SLURM_ARRAY_TASK_ID` within `SLURM_ARRAY_TASK_MIN`..`MAX`, or from 1 with
-/// `SLURM_ARRAY_TASK_COUNT`; an array with a step other than 1 is refused), Grid Engine
+/// Slurm (`SLURM_ARRAY_TASK_ID` as the shard of `OMG_SHARD_COUNT` when that is set, as
+/// `omg farm slurm` scripts set it; else within `SLURM_ARRAY_TASK_MIN`..`MAX`, or from 1 with
+/// `SLURM_ARRAY_TASK_COUNT`, and an array with a step other than 1 is refused), Grid Engine
 /// (`SGE_TASK_ID` within `SGE_TASK_FIRST`..`LAST` by `SGE_TASK_STEPSIZE`), a Kubernetes
 /// indexed Job (`JOB_COMPLETION_INDEX` from 0, with the count in `OMG_SHARD_COUNT`, which the
 /// Job's manifest sets to its `completions`), or `OMG_SHARD=I/N`. `Ok(None)` when none is set;
@@ -128,7 +129,10 @@ pub fn from_environment(var: &dyn Fn(&str) -> Option<String>) -> Result<Option<F
     };
     if let Some(id) = get("SLURM_ARRAY_TASK_ID") {
         let id = number("SLURM_ARRAY_TASK_ID", &id)?;
-        if let Some(step) = get("SLURM_ARRAY_TASK_STEP") {
+        // With the shard count given, the task ID is the shard index, so an array of some
+        // shards only (`sbatch --array=2,5`) redoes just those.
+        let given = get("OMG_SHARD_COUNT");
+        if let Some(step) = get("SLURM_ARRAY_TASK_STEP").filter(|_| given.is_none()) {
             if number("SLURM_ARRAY_TASK_STEP", &step)? != 1 {
                 return Err(bad(format!(
                     "a Slurm array with step {step} (use --array=1-N, step 1)"
@@ -136,8 +140,9 @@ pub fn from_environment(var: &dyn Fn(&str) -> Option<String>) -> Result<Option<F
             }
         }
         let (min, max) = (get("SLURM_ARRAY_TASK_MIN"), get("SLURM_ARRAY_TASK_MAX"));
-        let (index, count) = match (min, max) {
-            (Some(min), Some(max)) => {
+        let (index, count) = match (given, min, max) {
+            (Some(count), _, _) => (id, number("OMG_SHARD_COUNT", &count)?),
+            (None, Some(min), Some(max)) => {
                 let (min, max) = (
                     number("SLURM_ARRAY_TASK_MIN", &min)?,
                     number("SLURM_ARRAY_TASK_MAX", &max)?,
@@ -288,6 +293,17 @@ mod tests {
                 ],
                 "Slurm",
                 (1, 8),
+            ),
+            (
+                // `sbatch --array=2` of a 4-shard script: the ID is the shard.
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "2"),
+                    ("SLURM_ARRAY_TASK_MIN", "2"),
+                    ("SLURM_ARRAY_TASK_MAX", "2"),
+                    ("OMG_SHARD_COUNT", "4"),
+                ],
+                "Slurm",
+                (2, 4),
             ),
             (
                 &[

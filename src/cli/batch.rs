@@ -1,7 +1,7 @@
 //! `omg batch JOBS.toml` and the progress display shared with `omg generate`.
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
 use std::time::Instant;
@@ -82,17 +82,7 @@ pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
     if let Some(found) = &found {
         eprintln!("omg: {found}");
     }
-    let out = match (&args.out, &file.out) {
-        (Some(o), _) => o.clone(),
-        (None, Some(o)) => o.clone(),
-        (None, None) => {
-            let stem = args
-                .job_file
-                .file_stem()
-                .map_or("batch".into(), |s| s.to_string_lossy().into_owned());
-            PathBuf::from("out").join(stem)
-        }
-    };
+    let out = output_folder(args.out.as_deref(), &file);
     if args.dry_run {
         return dry_run(&file, shard, &out);
     }
@@ -112,6 +102,21 @@ pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
     };
     let summary = execute(&file, &registry, &opts, args.progress)?;
     Ok(exit_code(&summary))
+}
+
+/// The output folder of a batch: `--out`, else the job file's `out`, else `out/<job file stem>`.
+pub fn output_folder(flag: Option<&Path>, file: &JobFile) -> PathBuf {
+    match (flag, &file.out) {
+        (Some(o), _) => o.to_path_buf(),
+        (None, Some(o)) => o.clone(),
+        (None, None) => {
+            let stem = file
+                .path
+                .file_stem()
+                .map_or("batch".into(), |s| s.to_string_lossy().into_owned());
+            PathBuf::from("out").join(stem)
+        }
+    }
 }
 
 /// Exit status of a finished run: 1 if any task failed.

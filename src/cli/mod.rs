@@ -5,6 +5,7 @@ mod convert;
 mod data;
 mod embed;
 mod eval;
+mod farm;
 mod generate;
 mod inspect;
 mod manifest;
@@ -34,6 +35,8 @@ enum Command {
     Generate(generate::GenerateArgs),
     /// Run a job file (prompts × species × seeds) into an output folder with a manifest.
     Batch(batch::BatchArgs),
+    /// Write the files a render farm runs a job file with (Slurm, Open Job Description).
+    Farm(farm::FarmArgs),
     /// Merge the manifests of a sharded batch.
     Manifest(manifest::ManifestArgs),
     /// Score generated motion with the independent evaluator (and train that evaluator).
@@ -129,6 +132,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Generate(args) => generate::run(args),
         Command::Batch(args) => batch::run(args),
+        Command::Farm(args) => done(farm::run(args)),
         Command::Manifest(args) => done(manifest::run(args)),
         Command::Eval(args) => done(eval::run(args)),
         Command::Convert(args) => done(convert::run(args)),

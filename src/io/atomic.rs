@@ -5,6 +5,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 
@@ -21,8 +22,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .file_name()
         .ok_or_else(|| Error::Argument(format!("{}: not a file path", path.display())))?;
     let tmp = dir.join(format!(
-        ".{}.tmp-{}-{}",
+        ".{}.tmp-{}-{}-{}",
         name.to_string_lossy(),
+        host(),
         std::process::id(),
         COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
@@ -38,33 +40,59 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
-/// Whether `name` is one of [`write_atomic`]'s temporary files, `.NAME.tmp-PID-N`; its PID.
-fn temp_pid(name: &str) -> Option<u32> {
+/// This machine's host name as temporary file names carry it: `[A-Za-z0-9.-]` only (other
+/// characters become `_`), `host` where the system does not tell.
+pub fn host() -> &'static str {
+    static HOST: OnceLock<String> = OnceLock::new();
+    HOST.get_or_init(|| {
+        let name = std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .or_else(|| std::env::var("COMPUTERNAME").ok())
+            .map(|n| n.trim().to_string())
+            .filter(|n| !n.is_empty())
+            .unwrap_or_else(|| "host".to_string());
+        name.chars()
+            .map(|c| match c {
+                'A'..='Z' | 'a'..='z' | '0'..='9' | '.' | '-' => c,
+                _ => '_',
+            })
+            .collect()
+    })
+}
+
+/// Whether `name` is one of [`write_atomic`]'s temporary files, `.NAME.tmp-HOST-PID-N`; its
+/// host and PID.
+fn temp_owner(name: &str) -> Option<(&str, u32)> {
     let rest = name.strip_prefix('.')?;
     let (_, tail) = rest.rsplit_once(".tmp-")?;
-    let (pid, n) = tail.split_once('-')?;
-    n.parse::<u64>().ok()?;
-    pid.parse().ok()
+    let mut parts = tail.rsplitn(3, '-');
+    parts.next()?.parse::<u64>().ok()?;
+    let pid = parts.next()?.parse().ok()?;
+    let host = parts.next().filter(|h| !h.is_empty())?;
+    Some((host, pid))
 }
 
 /// Removes the temporary files [`write_atomic`] left anywhere under `dir` when its process was
-/// killed: those whose process no longer runs, as `/proc` tells (where there is no `/proc`,
-/// nothing is removed, so a live writer never loses its file). Symbolic links are not followed.
-/// Returns how many were removed.
+/// killed: those written on this host whose process no longer runs, as `/proc` tells. Files
+/// of other hosts are left alone (on shared storage their writers may be running), and where
+/// there is no `/proc` nothing is removed, so a live writer never loses its file. Symbolic
+/// links are not followed. Returns how many were removed.
 pub fn remove_stale(dir: &Path) -> usize {
     if !Path::new("/proc/self").exists() {
         return 0;
     }
     let mut removed = 0;
     for (path, kind) in tree(dir) {
-        let pid = path
+        let name = path
             .file_name()
-            .and_then(|n| temp_pid(&n.to_string_lossy()));
-        let Some(pid) = pid.filter(|_| kind.is_file()) else {
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let Some((owner, pid)) = temp_owner(&name).filter(|_| kind.is_file()) else {
             continue;
         };
         let alive = Path::new("/proc").join(pid.to_string()).exists();
-        if !alive && std::fs::remove_file(&path).is_ok() {
+        if owner == host() && !alive && std::fs::remove_file(&path).is_ok() {
             removed += 1;
         }
     }
@@ -105,11 +133,17 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let sub = dir.path().join("job/dog");
         std::fs::create_dir_all(&sub).unwrap();
+        let me = host();
         // PID 4194304 is above Linux's pid_max, so no process has it.
-        let dead = sub.join(".a-dog-walks-s0.glb.tmp-4194304-7");
-        let live = sub.join(format!(".a-dog-walks-s0.bvh.tmp-{}-0", std::process::id()));
+        let dead = sub.join(format!(".a-dog-walks-s0.glb.tmp-{me}-4194304-7"));
+        let live = sub.join(format!(
+            ".a-dog-walks-s0.bvh.tmp-{me}-{}-0",
+            std::process::id()
+        ));
+        // Another machine's writer on shared storage: its PID means nothing here.
+        let elsewhere = sub.join(".a-dog-walks-s0.usda.tmp-render-node-07-4194304-2");
         let other = sub.join(".hidden.tmp-notes");
-        for p in [&dead, &live, &other] {
+        for p in [&dead, &live, &elsewhere, &other] {
             std::fs::write(p, b"x").unwrap();
         }
         let removed = remove_stale(dir.path());
@@ -117,9 +151,25 @@ mod tests {
             assert_eq!(removed, 1);
             assert!(!dead.exists());
         }
-        assert!(live.exists() && other.exists());
-        assert_eq!(temp_pid(".x.usda.tmp-12-3"), Some(12));
-        assert_eq!(temp_pid("x.usda.tmp-12-3"), None);
-        assert_eq!(temp_pid(".x.tmp-12"), None);
+        assert!(live.exists() && elsewhere.exists() && other.exists());
+        assert_eq!(
+            temp_owner(".x.usda.tmp-node-3.farm-12-3"),
+            Some(("node-3.farm", 12))
+        );
+        assert_eq!(temp_owner("x.usda.tmp-h-12-3"), None);
+        assert_eq!(temp_owner(".x.tmp-12-3"), None);
+        assert_eq!(temp_owner(".x.tmp-12"), None);
+    }
+
+    #[test]
+    fn temporary_files_carry_this_host() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.bvh");
+        write_atomic(&path, b"x").unwrap();
+        assert!(!host().is_empty());
+        assert!(host()
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '.' || c == '-' || c == '_'));
+        assert_eq!(std::fs::read(&path).unwrap(), b"x");
     }
 }

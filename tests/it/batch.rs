@@ -344,13 +344,18 @@ fn a_run_removes_the_temp_files_a_killed_run_left() {
     let out = dir.path().join("out");
     std::fs::create_dir_all(out.join("a/dog")).unwrap();
     // As `write_atomic` names them; PID 4194304 is above Linux's pid_max, so it is not running.
-    let stale = out.join("a/dog/.a-dog-walks-s0.bvh.tmp-4194304-0");
+    let host = omg::io::atomic::host();
+    let stale = out.join(format!("a/dog/.a-dog-walks-s0.bvh.tmp-{host}-4194304-0"));
     std::fs::write(&stale, b"half a file").unwrap();
+    // Another farm node's temporary file on the same shared folder: its writer may be running.
+    let remote = out.join("a/dog/.a-dog-walks-s1.bvh.tmp-other-node-4194304-0");
+    std::fs::write(&remote, b"being written").unwrap();
     let r = batch(&jobs, &out, &[]);
     assert!(r.status.success(), "{}", text(&r));
     if std::path::Path::new("/proc/self").exists() {
         assert!(!stale.exists());
     }
+    assert!(remote.exists(), "another host's temporary file was removed");
     assert!(out.join("a/dog/a-dog-walks-s0.bvh").is_file());
 }
 

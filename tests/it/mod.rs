@@ -5,6 +5,7 @@ mod batch;
 mod cli;
 mod data;
 mod eval;
+mod farm;
 mod fixtures;
 mod golden;
 mod import;
