@@ -41,7 +41,7 @@ REQ_HASH="$(hash_of "$REQ")"
 PY_STAMP="$VENV/.omg-requirements.sha256"
 if [[ -f "$PY_STAMP" && "$(cat "$PY_STAMP")" == "$REQ_HASH" ]] \
     && "$VENV/bin/python" -c 'import pxr, bpy, numpy, pytest' >/dev/null 2>&1 \
-    && [[ -x "$VENV/bin/openjd" ]]; then
+    && [[ -x "$VENV/bin/openjd" && -x "$VENV/bin/kubernetes-validate" ]]; then
     log "python requirements already installed (stamp $REQ_HASH)"
 else
     log "installing $REQ into $VENV (bpy is a ~370 MB wheel; this takes a minute)"

@@ -2,7 +2,9 @@
 `openjd run`), and `omg farm slurm` submitted to a single-node Slurm cluster on localhost
 (tests/farm/slurm-cluster.sh: munged, slurmctld and slurmd from Debian's slurm-wlm). Each farm
 run's tree must equal a single-machine `omg batch` of the same job file byte for byte, also
-after one shard is cancelled mid-run and requeued.
+after one shard is requeued mid-run, or cancelled and rerun. The Kubernetes example Jobs
+(pipelines/kubernetes/) are checked against the API schema (kubernetes-validate) and their
+command is run by omg as the pod would run it (no cluster here).
 
 Skipped with a printed reason where openjd or Slurm is missing; under OMG_REQUIRE_FARM=1 (CI)
 that is an error."""
@@ -233,3 +235,46 @@ def test_a_cancelled_shard_rerun_resumes_to_the_same_files(omg, job_files, singl
     bad = subprocess.run(["bash", str(folder / "rerun.sh"), "5"], env=slurm, capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 2 and "expected a number from 1 to 4" in bad.stderr, bad.stderr
+
+
+# --------------------------------------------------------------------------- Kubernetes
+
+KUBE = REPO / "pipelines" / "kubernetes"
+
+
+def test_kubernetes_example_jobs_validate_and_their_command_runs(omg, tmp_path):
+    import yaml
+    exe = Path(sys.executable).parent / "kubernetes-validate"
+    if not exe.is_file():
+        missing(f"kubernetes-validate is not installed ({exe})")
+    files = [KUBE / "shards-job.yaml", KUBE / "merge-job.yaml"]
+    r = subprocess.run([str(exe), "--strict", *map(str, files)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    shards = yaml.safe_load(files[0].read_text())
+    merge = yaml.safe_load(files[1].read_text())
+    spec = shards["spec"]
+    assert spec["completionMode"] == "Indexed"
+    pod = spec["template"]["spec"]["containers"][0]
+    env = {e["name"]: e["value"] for e in pod["env"]}
+    n = spec["completions"]
+    assert env["OMG_SHARD_COUNT"] == str(n), "OMG_SHARD_COUNT must equal completions"
+    merge_command = merge["spec"]["template"]["spec"]["containers"][0]["command"]
+    assert [a for a in merge_command if "manifest.shard-" in a] == [
+        f"/work/out/manifest.shard-{i}-of-{n}.json" for i in range(1, n + 1)]
+    # The pod's command as omg runs it, its /work paths mapped to here, for the second pod.
+    text_model = Path(os.environ.get("OMG_TEXT_MODEL",
+                                     Path.home() / ".local/share/omg/text-model"))
+    mapped = {"/work/farm.toml": str(FARM_TOML), "/work/out": str(tmp_path / "out"),
+              "/work/text-model": str(text_model)}
+    command = [mapped.get(a, a) for a in pod["command"]]
+    assert command[0] == "omg", command
+    assert all(a in mapped for a in pod["command"] if a.startswith("/work")), pod["command"]
+    run_env = {k: v for k, v in os.environ.items()
+               if not k.startswith(("SLURM_", "SGE_", "OMG_SHARD"))}
+    run_env.update(env, JOB_COMPLETION_INDEX="1")
+    r = subprocess.run([str(omg), *command[1:], "--dry-run"], env=run_env, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert f"omg: shard 2/{n} from Kubernetes (JOB_COMPLETION_INDEX=1, OMG_SHARD_COUNT={n})" \
+        in r.stderr, r.stderr
+    assert f"(shard 2/{n} of 200)" in r.stdout, r.stdout[:300]
