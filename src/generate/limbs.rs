@@ -35,6 +35,9 @@ const FRONT_FORWARD: f64 = 0.3;
 /// How far a kicking hind paw also moves back, per metre it rises.
 const HIND_BACK: f64 = 0.5;
 
+/// Lift (÷ the lifted leg's length) by which the partner paw is fully on the floor.
+const PLANT_BY: f64 = 0.1;
+
 /// The animal's paw lifts (metres, per frame, in [`LIMB_SLOTS`] order) for source limb heights
 /// `source` (÷ the source's standing height, per frame): each limb's rise above its low level
 /// (its own 10th percentile over the span, or its partner's median when lower), beyond [`THRESHOLD`], times [`GAIN`], at most [`MAX_LIFT`], of
@@ -69,7 +72,9 @@ pub fn lifts(source: &[[f32; 4]], legs: [f64; 2]) -> Vec<[f64; 4]> {
 /// `clip` with each paw lifted by `lifts` (metres per frame, [`LIMB_SLOTS`] order; frames past
 /// the end of `lifts` keep its last row): the paw's contact point goes that far up, and forward
 /// (front paws, [`FRONT_FORWARD`]) or back (hind paws, [`HIND_BACK`]) along the body, by
-/// two-bone IK of its leg; a height the leg cannot reach is met as nearly as it allows.
+/// two-bone IK of its leg; a height the leg cannot reach is met as nearly as it allows. The
+/// lifted paw's partner on the other side is brought down onto the floor under the paws that
+/// stay down, so the animal stands on it.
 pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Clip> {
     let Some(roles) = skeleton.roles() else {
         return Ok(clip.clone());
@@ -84,6 +89,21 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
     if lifts.is_empty() {
         return Ok(clip.clone());
     }
+    // Each paw's contact height over the lowest one's at rest.
+    let rest = fk::rest_world(skeleton);
+    let rest_y: Vec<Option<f64>> = legs
+        .iter()
+        .map(|l| l.as_ref().map(|l| l.contact(&rest).y))
+        .collect();
+    let rest_floor = rest_y
+        .iter()
+        .flatten()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let clear: Vec<f64> = rest_y
+        .iter()
+        .map(|y| y.map_or(0.0, |y| y - rest_floor))
+        .collect();
     let joints = clip.joint_count();
     let mut rotations = clip.rotations().to_vec();
     let mut w = Vec::new();
@@ -95,6 +115,13 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
         fk::pose_world(skeleton, clip, f, &mut w);
         let right = crate::motion::repose::body_right(&w, across);
         let forward = DVec3::Y.cross(right).normalize_or_zero();
+        // The floor under the paws that stay down: the lowest of them, less its clearance.
+        let floor = legs
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| want[k] <= 1e-4)
+            .filter_map(|(k, l)| l.as_ref().map(|l| l.contact(&w).y - clear[k]))
+            .fold(f64::INFINITY, f64::min);
         for (k, leg) in legs.iter().enumerate() {
             let Some(leg) = leg.as_ref().filter(|_| want[k] > 1e-4) else {
                 continue;
@@ -107,6 +134,19 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
             let target = leg.contact(&w) + (DVec3::Y + along) * want[k];
             let q = leg.reach(skeleton, &w, target, right);
             leg.set(&mut rotations[f * joints..(f + 1) * joints], q);
+            // Its partner stands on the floor meanwhile (a decoded partner often hovers,
+            // copying the source's lifted limb), fully once the lift is a tenth of the leg.
+            let partner = k ^ 1;
+            if let (Some(other), true) = (legs[partner].as_ref(), floor.is_finite()) {
+                let at = other.contact(&w);
+                let down = floor + clear[partner];
+                let weight = (want[k] / (PLANT_BY * leg.length())).min(1.0);
+                if at.y > down + 1e-3 {
+                    let target = DVec3::new(at.x, at.y + (down - at.y) * weight, at.z);
+                    let q = other.reach(skeleton, &w, target, right);
+                    other.set(&mut rotations[f * joints..(f + 1) * joints], q);
+                }
+            }
         }
     }
     Ok(clip.with_rotations(rotations))
@@ -146,6 +186,29 @@ mod tests {
             assert!((after[k] - before[k]).abs() < 1e-9, "paw {k} moved");
         }
         assert_eq!(out.root_translation()[1], root);
+    }
+
+    #[test]
+    fn the_lifted_paws_partner_comes_down_onto_the_floor() {
+        let skeleton = species::find("horse").unwrap().skeleton().unwrap();
+        let root = skeleton.joints()[0].offset;
+        let rest = Clip::rest(&skeleton, 20.0, 2, root).unwrap();
+        let before = tips(&skeleton, &rest, 1);
+        // The right hind paw hovers 0.2 m up, as a decoded kick's other leg did.
+        let hovering = raise(&skeleton, &rest, &[[0.0, 0.2, 0.0, 0.0]; 2]).unwrap();
+        assert!(tips(&skeleton, &hovering, 1)[1] - before[1] > 0.19);
+        // Kicking with the left hind leg brings it down.
+        let kick = 0.5;
+        let out = raise(&skeleton, &hovering, &[[kick, 0.0, 0.0, 0.0]; 2]).unwrap();
+        let after = tips(&skeleton, &out, 1);
+        assert!(after[0] - before[0] > 0.9 * kick, "{before:?} → {after:?}");
+        assert!(
+            (after[1] - before[1]).abs() < 0.01,
+            "{before:?} → {after:?}"
+        );
+        for k in 2..4 {
+            assert!((after[k] - before[k]).abs() < 1e-9, "front paw {k} moved");
+        }
     }
 
     #[test]

@@ -209,8 +209,8 @@ impl Library {
     /// The side entry `i`'s motion shows for the actions `c` names, where its caption names
     /// none: the way it turns (a heading change over [`TURNED`] radians) for a turn, the way it
     /// travels (over [`SIDESTEP`] metres across its first heading) for a sideways walk, the
-    /// limb that rises (over [`LIMB_RISE`] of standing height, twice the other side's) for a
-    /// raise or kick.
+    /// foot (for a kick) or hand (for a raise) that rises over [`LIMB_RISE`] of standing height
+    /// and twice the other one.
     pub fn motion_side(&self, i: usize, c: &Cues) -> Option<Side> {
         let side = |v: f32, over: f32| match v {
             v if v > over => Some(Side::Left),
@@ -239,7 +239,13 @@ impl Library {
                     });
                 hi - lo
             };
-            let (left, right) = (rise(0).max(rise(2)), rise(1).max(rise(3)));
+            // The feet tell a kick's side, the hands a raise's: a kicking person's arms swing
+            // for balance as far as the other foot's hand rises.
+            let (left, right) = if c.has(Action::Kick) {
+                (rise(0), rise(1))
+            } else {
+                (rise(2), rise(3))
+            };
             return match (left, right) {
                 (l, r) if l > LIMB_RISE && l > 2.0 * r => Some(Side::Left),
                 (l, r) if r > LIMB_RISE && r > 2.0 * l => Some(Side::Right),
@@ -312,6 +318,23 @@ mod tests {
         embedding: &[1.0, 0.0],
         cues: Cues::NONE,
     };
+
+    #[test]
+    fn a_kicks_side_is_its_feet_and_a_raises_its_hands() {
+        // A person kicking with the right foot (0.7 of their height) while the left arm swings
+        // down for balance by 0.35: the arm alone would call the side a tie.
+        let mut lib = library(&[(0.9, 40)]);
+        lib.entries[0].track = Some(0);
+        lib.limbs = (0..40)
+            .flat_map(|f| {
+                let kick = if (10..20).contains(&f) { 0.8 } else { 0.1 };
+                let arm = if (10..20).contains(&f) { 0.55 } else { 0.9 };
+                [0.1, kick, arm, 0.9]
+            })
+            .collect();
+        assert_eq!(lib.motion_side(0, &cues("kicks")), Some(Side::Right));
+        assert_eq!(lib.motion_side(0, &cues("raises a hand")), Some(Side::Left));
+    }
 
     #[test]
     fn seeds_cycle_through_the_close_matches_then_shift_the_start() {
