@@ -241,29 +241,52 @@ impl Network {
     pub fn losses(&self, batch: &Batch) -> Result<(Tensor, Terms)> {
         let cfg = &self.cfg;
         let mut terms = Terms::default();
-        let ae = |d: &Domain, b: &DomainBatch| -> Result<(Tensor, Tensor, Tensor, [f32; 3])> {
-            let c = d.ae.encode_offsets(&b.offsets)?;
-            let (z, lm) = d.ae.encode(&b.x, &c, &b.mask)?;
-            let rec = d.ae.decode(&z, &c, &b.mask)?;
-            let jrec = masked_mse(&rec, &b.x, &b.mask)?;
-            let clip = cosine_loss(&d.head.forward(&z, &lm)?, &b.text)?;
-            let zt = d.text.forward(&b.text, &z, &lm)?;
-            let trec = masked_mse(&d.ae.decode(&zt, &c, &b.mask)?, &b.x, &b.mask)?;
+        // Each domain's reconstruction terms from its decoded motions.
+        let terms_of = |d: &Domain,
+                        b: &DomainBatch,
+                        z: &Tensor,
+                        lm: &Tensor,
+                        rec: &Tensor,
+                        trec: &Tensor|
+         -> Result<(Tensor, [f32; 3])> {
+            let jrec = masked_mse(rec, &b.x, &b.mask)?;
+            let clip = cosine_loss(&d.head.forward(z, lm)?, &b.text)?;
+            let trec = masked_mse(trec, &b.x, &b.mask)?;
             let total =
                 ((&jrec + (clip.clone() * cfg.lambda_clip)?)? + (trec.clone() * cfg.lambda_trec)?)?;
             let parts = [jrec.to_scalar()?, clip.to_scalar()?, trec.to_scalar()?];
-            Ok((total, z, lm, parts))
+            Ok((total, parts))
         };
-        let (lh, zh, lmh, ph) = ae(&self.human, &batch.human)?;
-        let (la, _, _, pa) = ae(&self.animal, &batch.animal)?;
-        [terms.jrec_h, terms.clip_h, terms.trec_h] = ph;
-        [terms.jrec_a, terms.clip_a, terms.trec_a] = pa;
+        let encoded = |d: &Domain, b: &DomainBatch| -> Result<(Tensor, Tensor, Tensor, Tensor)> {
+            let c = d.ae.encode_offsets(&b.offsets)?;
+            let (z, lm) = d.ae.encode(&b.x, &c, &b.mask)?;
+            let zt = d.text.forward(&b.text, &z, &lm)?;
+            Ok((c, z, lm, zt))
+        };
+        let (hb, ab) = (&batch.human, &batch.animal);
+        let (ch, zh, lmh, zth) = encoded(&self.human, hb)?;
+        let [rec, trec] = decode_all(
+            &self.human.ae,
+            [(&zh, &ch, &hb.mask), (&zth, &ch, &hb.mask)],
+        )?;
+        let (lh, ph) = terms_of(&self.human, hb, &zh, &lmh, &rec, &trec)?;
         // Cross domain: the human latent, translated by the animal D_t under the swapped caption,
-        // decoded on the species' offsets.
+        // decoded on the species' offsets, in one pass with the animal's own decodes.
         let a = &self.animal;
+        let (ca, za, lma, zta) = encoded(a, ab)?;
         let cs = a.ae.encode_offsets(&batch.species_offsets)?;
         let z_fake = a.text.forward(&batch.swapped_text, &zh, &lmh)?;
-        let fake = a.ae.decode(&z_fake, &cs, &batch.human.mask)?;
+        let [rec, trec, fake] = decode_all(
+            &a.ae,
+            [
+                (&za, &ca, &ab.mask),
+                (&zta, &ca, &ab.mask),
+                (&z_fake, &cs, &hb.mask),
+            ],
+        )?;
+        let (la, pa) = terms_of(a, ab, &za, &lma, &rec, &trec)?;
+        [terms.jrec_h, terms.clip_h, terms.trec_h] = ph;
+        [terms.jrec_a, terms.clip_a, terms.trec_a] = pa;
         let (z_back, _) = a.ae.encode(&fake, &cs, &batch.human.mask)?;
         let cons = masked_mse(&z_back, &zh, &lmh)?;
         let clip_swap = cosine_loss(&a.head.forward(&zh, &lmh)?, &batch.swapped_text)?;
@@ -307,4 +330,44 @@ impl Network {
         terms.total = total.to_scalar()?;
         Ok((total, terms))
     }
+}
+
+/// `ae.decode` of each `(z, c, mask)` part, in one pass over the parts concatenated along the
+/// batch when their latents have the same length (per-call costs are a large share of a decode
+/// at training sizes), else one by one.
+fn decode_all<const N: usize>(
+    ae: &MotionAutoencoder,
+    parts: [(&Tensor, &Tensor, &Tensor); N],
+) -> Result<[Tensor; N]> {
+    let dims = |t: &Tensor| t.dims()[1..].to_vec();
+    let same = parts
+        .iter()
+        .all(|p| dims(p.0) == dims(parts[0].0) && dims(p.2) == dims(parts[0].2));
+    if !same {
+        let mut out = Vec::with_capacity(N);
+        for (z, c, m) in parts {
+            out.push(ae.decode(z, c, m)?);
+        }
+        return Ok(out.try_into().expect("one output per part"));
+    }
+    let cat = |k: usize| -> Result<Tensor> {
+        let ts: Vec<&Tensor> = parts
+            .iter()
+            .map(|p| match k {
+                0 => p.0,
+                1 => p.1,
+                _ => p.2,
+            })
+            .collect();
+        Tensor::cat(&ts, 0)
+    };
+    let decoded = ae.decode(&cat(0)?, &cat(1)?, &cat(2)?)?;
+    let mut start = 0;
+    let mut out = Vec::with_capacity(N);
+    for (z, _, _) in parts {
+        let n = z.dim(0)?;
+        out.push(decoded.narrow(0, start, n)?);
+        start += n;
+    }
+    Ok(out.try_into().expect("one output per part"))
 }
