@@ -63,6 +63,10 @@ pub fn scheduler_task(var: &dyn Fn(&str) -> Option<String>) -> Option<String> {
 #[derive(Debug)]
 pub struct Lock {
     path: PathBuf,
+    /// The folders it made (`.omg`, and the output folder when it was not there), innermost
+    /// first: removed again on drop when they are empty, so a run that fails before writing
+    /// leaves nothing behind.
+    made: Vec<PathBuf>,
     stop: Option<mpsc::Sender<()>>,
     renewer: Option<JoinHandle<()>>,
 }
@@ -82,6 +86,10 @@ impl Lock {
     /// the live run that holds it.
     pub fn acquire(out: &Path, name: &str, me: &Holder) -> Result<Lock> {
         let dir = out.join(".omg");
+        let made: Vec<PathBuf> = [dir.clone(), out.to_path_buf()]
+            .into_iter()
+            .filter(|d| !d.exists())
+            .collect();
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         let path = dir.join(name);
         let bytes = serde_json::to_vec_pretty(me).expect("a holder serialises");
@@ -122,6 +130,7 @@ impl Lock {
         });
         Ok(Lock {
             path,
+            made,
             stop: Some(stop),
             renewer: Some(renewer),
         })
@@ -153,6 +162,10 @@ impl Drop for Lock {
             let _ = t.join();
         }
         let _ = std::fs::remove_file(&self.path);
+        for d in &self.made {
+            // Fails, as it should, unless the folder is empty.
+            let _ = std::fs::remove_dir(d);
+        }
     }
 }
 
@@ -190,6 +203,16 @@ mod tests {
         drop(held);
         assert!(!lock.exists());
         drop(Lock::acquire(dir.path(), "running-2-of-4.json", &other).unwrap());
+    }
+
+    #[test]
+    fn a_lock_in_a_new_folder_leaves_nothing_behind() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        let held = Lock::acquire(&out, "running-all.json", &Holder::this(&none)).unwrap();
+        assert!(out.join(".omg/running-all.json").is_file());
+        drop(held);
+        assert!(!out.exists());
     }
 
     #[test]

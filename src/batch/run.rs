@@ -144,6 +144,9 @@ pub fn run(
     let tasks = selected(file, opts.shard);
     let manifest = manifest_path(&opts.out, opts.shard);
     let journal = journal_path(&opts.out, opts.shard);
+    // Every input is checked before anything is written, the lock included.
+    let inputs = Inputs::load(&tasks, registry)?;
+    let clips = human_clips(&tasks, &inputs, opts)?;
     if !opts.allow_symlinks {
         refuse_links(&opts.out)?;
     }
@@ -155,8 +158,6 @@ pub fn run(
     } else {
         previous_records(&manifest, &journal)?
     };
-    let inputs = Inputs::load(&tasks, registry)?;
-    let clips = human_clips(&tasks, &inputs, opts)?;
     let mut records: BTreeMap<usize, TaskRecord> = BTreeMap::new();
     let mut pending = Vec::new();
     for (i, t) in tasks.iter().enumerate() {
