@@ -103,6 +103,24 @@ fn bad_farm_arguments_exit_2_and_write_nothing() {
         assert!(text(&r).contains(message), "{}", text(&r));
         assert!(!out.exists());
     }
+    // The shard a farm task passes: out of range, or zero shards.
+    for shard in ["5/4", "0/4", "1/0", "two/4"] {
+        let r = omg(&[
+            "batch",
+            jobs.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--shard",
+            shard,
+            "--dry-run",
+        ]);
+        assert_eq!(r.status.code(), Some(2), "{shard}: {}", text(&r));
+        assert!(
+            text(&r).contains("expected I/N with 1 ≤ I ≤ N"),
+            "{}",
+            text(&r)
+        );
+    }
     let missing = omg(&["farm", "slurm", "nope.toml", "--shards", "2"]);
     assert_eq!(missing.status.code(), Some(2));
     assert!(text(&missing).contains("nope.toml"), "{}", text(&missing));
