@@ -21,6 +21,7 @@
 //! - [`eval`]: the independent evaluator, metrics, protocols, the semantic suite, and whole
 //!   evaluations as `omg eval` runs them ([`eval::run`]).
 //! - [`farm`]: submission files for render-farm schedulers (Slurm, Open Job Description).
+//! - [`rig`]: a user's character rig and the automatic map of its joints to body parts.
 //! - [`rng`]: the seeded generator every stage shares.
 //! - [`error`]: the library's [`Error`].
 //!
@@ -38,6 +39,7 @@ pub mod io;
 pub mod model;
 pub mod motion;
 pub mod preview;
+pub mod rig;
 pub mod rng;
 pub mod species;
 pub mod text;

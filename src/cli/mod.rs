@@ -11,6 +11,7 @@ mod inspect;
 mod manifest;
 mod preview;
 mod report;
+mod rig;
 mod settings;
 mod skeleton;
 mod species;
@@ -49,6 +50,8 @@ enum Command {
     Preview(preview::PreviewArgs),
     /// Rebuild a batch's dailies page (index.html) from its (merged) manifest.
     Report(report::ReportArgs),
+    /// Inspect a user's character rig: the joint map omg finds on it.
+    Rig(rig::RigArgs),
     /// Train the model from a config file.
     Train(train::TrainArgs),
     /// Print sentence embeddings of texts (the model's text space, 384-d).
@@ -139,6 +142,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => done(inspect::run(args)),
         Command::Preview(args) => done(preview::run(args)),
         Command::Report(args) => done(report::run(args)),
+        Command::Rig(args) => done(rig::run(args)),
         Command::Skeleton(args) => done(skeleton::run(args)),
         Command::Data(args) => done(data::run(args)),
         Command::Species(args) => done(species::run(args)),

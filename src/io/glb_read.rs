@@ -14,7 +14,7 @@ use crate::motion::skeleton::{Joint, JointId};
 use crate::motion::{Clip, Skeleton};
 
 /// The JSON and binary chunks of a GLB container.
-fn chunks<'a>(bytes: &'a [u8], path: &Path) -> Result<(&'a [u8], &'a [u8])> {
+pub(crate) fn chunks<'a>(bytes: &'a [u8], path: &Path) -> Result<(&'a [u8], &'a [u8])> {
     let bad = |m: &str| Error::invalid(path, format!("not a glTF binary: {m}"));
     let u32_at = |i: usize| -> Result<usize> {
         bytes

@@ -14,6 +14,7 @@ mod preview;
 mod prompt;
 mod properties;
 mod real_data;
+mod rig;
 mod roundtrip;
 mod semantics;
 mod text;
