@@ -57,7 +57,7 @@ pub fn run(args: RigArgs) -> anyhow::Result<()> {
                     "joints": rig.joints.len(),
                     "hips": name(&m.hips), "spine": names(&m.spine), "neck": names(&m.neck),
                     "head": name(&m.head), "tail": names(&m.tail), "legs": legs,
-                    "unmapped": unmapped,
+                    "unmapped": unmapped, "warnings": m.warnings,
                 });
                 println!("{}", serde_json::to_string_pretty(&out)?);
             } else {

@@ -76,6 +76,8 @@ pub struct Mapping {
     pub legs: Vec<Leg>,
     /// Joints no part holds, each with why (they are left at rest).
     pub unmapped: Vec<(usize, String)>,
+    /// Things to check: names whose side the rest pose contradicts.
+    pub warnings: Vec<String>,
 }
 
 /// The side a joint's name tells, if any.
@@ -207,6 +209,7 @@ pub fn auto(rig: &Rig, path: &Path) -> Result<Mapping> {
     let left = DVec3::Y.cross(forward);
     // Sides.
     let mut out_legs = Vec::new();
+    let mut warnings = Vec::new();
     for &front in &[true, false] {
         let branch = if front { chest } else { hips };
         let pair: Vec<&Vec<usize>> = legs
@@ -222,6 +225,11 @@ pub fn auto(rig: &Rig, path: &Path) -> Result<Mapping> {
             .iter()
             .map(|c| (rig.joints[c[0]].rest - rig.joints[branch].rest).dot(left))
             .collect();
+        let by_pose = if across[0] > across[1] {
+            [Side::Left, Side::Right]
+        } else {
+            [Side::Right, Side::Left]
+        };
         let (sides, from) = match (told[0], told[1]) {
             (Some(a), Some(b)) if a != b => ([a, b], Told::Name),
             (Some(_), Some(_)) => {
@@ -232,9 +240,15 @@ pub fn auto(rig: &Rig, path: &Path) -> Result<Mapping> {
                     name(pair[1][0])
                 )))
             }
-            _ if across[0] > across[1] => ([Side::Left, Side::Right], Told::Position),
-            _ => ([Side::Right, Side::Left], Told::Position),
+            _ => (by_pose, Told::Position),
         };
+        if from == Told::Name && sides != by_pose {
+            warnings.push(format!(
+                "the {} legs' names say {} is on the left, but in the rest pose it is on the                  right of the body (facing from the hips to the chest, Y up): a mirrored rig,                  or names the other way round",
+                if front { "front" } else { "hind" },
+                name(pair[if sides[0] == Side::Left { 0 } else { 1 }][0])
+            ));
+        }
         let mut two: Vec<Leg> = pair
             .iter()
             .zip(sides)
@@ -320,6 +334,7 @@ pub fn auto(rig: &Rig, path: &Path) -> Result<Mapping> {
         tail,
         legs: out_legs,
         unmapped,
+        warnings,
     })
 }
 
@@ -364,6 +379,9 @@ pub fn report(rig: &Rig, m: &Mapping) -> String {
             Told::Position => "side from the rest pose",
         };
         out.push_str(&format!("  {part:<12} {} ({from})\n", names(&leg.joints)));
+    }
+    for w in &m.warnings {
+        out.push_str(&format!("  warning: {w}\n"));
     }
     if m.unmapped.is_empty() {
         out.push_str("  every joint is mapped\n");
@@ -482,6 +500,22 @@ mod tests {
             let unmapped = joint_names(&rig, &m.unmapped.iter().map(|u| u.0).collect::<Vec<_>>());
             assert_eq!(unmapped, ["root", "ear.L", "ear.R"]);
         }
+    }
+
+    #[test]
+    fn names_the_rest_pose_contradicts_are_reported() {
+        let mut rig = horse(true);
+        assert!(auto(&rig, Path::new("h.glb")).unwrap().warnings.is_empty());
+        for j in &mut rig.joints {
+            if j.name.starts_with("hind") {
+                j.rest.x = -j.rest.x;
+            }
+        }
+        let m = auto(&rig, Path::new("h.glb")).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        assert!(m.warnings[0].contains("hind legs' names say hind_upper.L is on the left"));
+        // The names still decide.
+        assert_eq!(rig.joints[m.legs[2].joints[0]].name, "hind_upper.L");
     }
 
     #[test]

@@ -39,6 +39,8 @@ fn the_fox_and_the_dog_map_and_people_are_refused() {
         .map(|u| u["joint"].as_str().unwrap())
         .collect();
     assert_eq!(unmapped, ["_rootJoint", "b_Root_00"]);
+    // Its names and its rest pose agree on every side.
+    assert_eq!(m["warnings"], serde_json::json!([]));
 
     let dog = data.join("dog-mann/D1_013_KAN01_001.bvh");
     let r = omg(&["rig", "inspect", dog.to_str().unwrap()]);
