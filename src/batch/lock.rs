@@ -15,7 +15,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::io::atomic::{host, write_atomic};
+use crate::io::atomic::{gone_here, host, write_atomic};
 
 /// How often the holder renews its lock.
 pub const RENEW: Duration = Duration::from_secs(10);
@@ -73,10 +73,7 @@ pub struct Lock {
 
 /// Why a lock file does not stop this run, if it does not.
 fn gone(holder: &Holder, age: Duration, me: &Holder) -> bool {
-    let dead_here = holder.host == me.host
-        && holder.pid != me.pid
-        && Path::new("/proc/self").exists()
-        && !Path::new("/proc").join(holder.pid.to_string()).exists();
+    let dead_here = holder.host == me.host && holder.pid != me.pid && gone_here(holder.pid);
     let requeued = holder.task.is_some() && holder.task == me.task;
     dead_here || requeued || age > STALE
 }

@@ -177,8 +177,7 @@ pub fn run(
         tasks: tasks.len(),
         skipped,
     });
-    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
-    // Temporary files of an earlier run that was killed mid-write.
+    // Temporary files of an earlier run that was killed mid-write (the lock made `opts.out`).
     io::atomic::remove_stale(&opts.out);
     let running = Running {
         tasks: &tasks,

@@ -83,14 +83,12 @@ pub fn files(plan: &Plan, templates: &Path) -> Result<Vec<File>> {
          # Written by `{}`.\n\
          set -euo pipefail\n\
          here=\"$(cd \"$(dirname \"${{BASH_SOURCE[0]}}\")\" && pwd)\"\n\
-         mkdir -p \"$here/logs\"\n\
-         shards=\"$(sbatch --parsable \"$@\" \"$here/shards.sbatch\")\"\n\
-         shards=\"${{shards%%;*}}\"\n\
-         merge=\"$(sbatch --parsable \"$@\" --dependency=afterok:\"$shards\" --kill-on-invalid-dep=yes \"$here/merge.sbatch\")\"\n\
-         merge=\"${{merge%%;*}}\"\n\
+         {}\
          echo \"omg: submitted the shards as array job $shards (1-{n}) and the merge as job $merge\"\n\
          echo \"omg: logs in $here/logs; the merged manifest will be {}/manifest.json\"\n",
-        plan.command, out
+        plan.command,
+        chain("\"$@\"", "\"$@\" "),
+        out
     );
 
     let rerun = format!(
@@ -108,13 +106,10 @@ pub fn files(plan: &Plan, templates: &Path) -> Result<Vec<File>> {
          \x20   fi\n\
          \x20   list=\"${{list:+$list,}}$i\"\n\
          done\n\
-         mkdir -p \"$here/logs\"\n\
-         shards=\"$(sbatch --parsable --array=\"$list\" \"$here/shards.sbatch\")\"\n\
-         shards=\"${{shards%%;*}}\"\n\
-         merge=\"$(sbatch --parsable --dependency=afterok:\"$shards\" --kill-on-invalid-dep=yes \"$here/merge.sbatch\")\"\n\
-         merge=\"${{merge%%;*}}\"\n\
+         {}\
          echo \"omg: submitted shards $list as array job $shards and the merge as job $merge\"\n",
-        plan.command
+        plan.command,
+        chain("--array=\"$list\"", "")
     );
 
     Ok(vec![
@@ -139,6 +134,19 @@ pub fn files(plan: &Plan, templates: &Path) -> Result<Vec<File>> {
             executable: true,
         },
     ])
+}
+
+/// The lines of `submit.sh` and `rerun.sh` that submit `shards.sbatch` with the sbatch options
+/// `shards` (shell words), then `merge.sbatch` with `merge` once that array has succeeded,
+/// leaving their job ids in `$shards` and `$merge`.
+fn chain(shards: &str, merge: &str) -> String {
+    format!(
+        "mkdir -p \"$here/logs\"\n\
+         shards=\"$(sbatch --parsable {shards} \"$here/shards.sbatch\")\"\n\
+         shards=\"${{shards%%;*}}\"\n\
+         merge=\"$(sbatch --parsable {merge}--dependency=afterok:\"$shards\" --kill-on-invalid-dep=yes \"$here/merge.sbatch\")\"\n\
+         merge=\"${{merge%%;*}}\"\n"
+    )
 }
 
 /// The comment lines after the `#SBATCH` block.

@@ -73,6 +73,12 @@ fn temp_owner(name: &str) -> Option<(&str, u32)> {
     Some((host, pid))
 }
 
+/// Whether process `pid` of this host has ended, as `/proc` tells; `false` where there is no
+/// `/proc` (nothing can be told, so nothing is taken from a writer that may be live).
+pub fn gone_here(pid: u32) -> bool {
+    Path::new("/proc/self").exists() && !Path::new("/proc").join(pid.to_string()).exists()
+}
+
 /// Removes the temporary files [`write_atomic`] left anywhere under `dir` when its process was
 /// killed: those written on this host whose process no longer runs, as `/proc` tells. Files
 /// of other hosts are left alone (on shared storage their writers may be running), and where
@@ -91,8 +97,7 @@ pub fn remove_stale(dir: &Path) -> usize {
         let Some((owner, pid)) = temp_owner(&name).filter(|_| kind.is_file()) else {
             continue;
         };
-        let alive = Path::new("/proc").join(pid.to_string()).exists();
-        if owner == host() && !alive && std::fs::remove_file(&path).is_ok() {
+        if owner == host() && gone_here(pid) && std::fs::remove_file(&path).is_ok() {
             removed += 1;
         }
     }
