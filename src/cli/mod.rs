@@ -11,6 +11,7 @@ mod inspect;
 mod manifest;
 mod preview;
 mod report;
+mod retarget;
 mod rig;
 mod settings;
 mod skeleton;
@@ -52,6 +53,8 @@ enum Command {
     Report(report::ReportArgs),
     /// Inspect a user's character rig: the joint map omg finds on it.
     Rig(rig::RigArgs),
+    /// Move a motion (omg's output, a capture) onto a user's quadruped character (.glb, .bvh).
+    Retarget(retarget::RetargetArgs),
     /// Train the model from a config file.
     Train(train::TrainArgs),
     /// Print sentence embeddings of texts (the model's text space, 384-d).
@@ -143,6 +146,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Preview(args) => done(preview::run(args)),
         Command::Report(args) => done(report::run(args)),
         Command::Rig(args) => done(rig::run(args)),
+        Command::Retarget(args) => done(retarget::run(args)),
         Command::Skeleton(args) => done(skeleton::run(args)),
         Command::Data(args) => done(data::run(args)),
         Command::Species(args) => done(species::run(args)),

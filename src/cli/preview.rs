@@ -174,28 +174,7 @@ fn input(args: &PreviewArgs) -> anyhow::Result<(PathBuf, Option<String>)> {
 
 /// The skeleton and clip of a BVH, .glb or omg .usda file.
 fn read(path: &Path) -> anyhow::Result<(Skeleton, Clip)> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("glb") => {
-            let bytes = std::fs::read(path).map_err(|e| omg::Error::io(path, e))?;
-            Ok(omg::io::glb_read::read(&bytes, path)?)
-        }
-        Some("usda") => {
-            let text = std::fs::read_to_string(path).map_err(|e| omg::Error::io(path, e))?;
-            Ok(omg::io::usda_read::read(&text, path)?)
-        }
-        Some("usd" | "usdc" | "usdz") => bail!(
-            "{}: binary USD is not read by omg preview (expected omg's .usda, a .bvh or a .glb)",
-            path.display()
-        ),
-        _ => {
-            let file = omg::io::bvh::read(path, omg::io::bvh::ReadOptions::default())?;
-            Ok((file.skeleton, file.clip))
-        }
-    }
+    Ok(omg::io::read_motion(path)?)
 }
 
 /// `skeleton` with the roles (limb ends, facing) of the built-in skeleton whose joints have

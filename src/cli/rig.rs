@@ -2,10 +2,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::{Args, Subcommand};
 
-use omg::rig::{map, Rig, RigJoint};
+use omg::rig::character::Character;
+use omg::rig::map;
 
 /// Arguments of `omg rig`.
 #[derive(Debug, Args)]
@@ -32,8 +32,8 @@ enum RigCommand {
 pub fn run(args: RigArgs) -> anyhow::Result<()> {
     match args.command {
         RigCommand::Inspect { character, json } => {
-            let rig = read(&character)?;
-            let m = map::auto(&rig, &character)?;
+            let ch = Character::load(&character)?;
+            let (rig, m) = (ch.rig(), &ch.map);
             if json {
                 let name = |j: &usize| rig.joints[*j].name.clone();
                 let names = |js: &[usize]| js.iter().map(name).collect::<Vec<_>>();
@@ -61,52 +61,9 @@ pub fn run(args: RigArgs) -> anyhow::Result<()> {
                 });
                 println!("{}", serde_json::to_string_pretty(&out)?);
             } else {
-                print!("{}: {}", character.display(), map::report(&rig, &m));
+                print!("{}: {}", character.display(), map::report(rig, m));
             }
             Ok(())
         }
-    }
-}
-
-/// The rig in `path`, by its extension.
-fn read(path: &std::path::Path) -> anyhow::Result<Rig> {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_lowercase())
-        .unwrap_or_default();
-    match ext.as_str() {
-        "glb" => {
-            let bytes = std::fs::read(path).with_context(|| format!("{}", path.display()))?;
-            Ok(omg::rig::gltf::read(&bytes, path)?)
-        }
-        "bvh" => {
-            // A BVH's offsets need not be a standing pose; its first frame is the one to map.
-            let file = omg::io::bvh::read(path, omg::io::bvh::ReadOptions::default())?;
-            let mut rest = Vec::new();
-            omg::motion::fk::pose_world(&file.skeleton, &file.clip, 0, &mut rest);
-            let sk = &file.skeleton;
-            Ok(Rig {
-                joints: sk
-                    .joints()
-                    .iter()
-                    .enumerate()
-                    .zip(rest)
-                    .map(|((i, j), w)| RigJoint {
-                        name: j.name.clone(),
-                        parent: j.parent.map(|p| p.0),
-                        rest: w.translation,
-                        end: sk.is_leaf(omg::motion::skeleton::JointId(i)).then(|| {
-                            w.translation
-                                + w.rotation
-                                    * sk.end_site_or_default(omg::motion::skeleton::JointId(i))
-                        }),
-                    })
-                    .collect(),
-            })
-        }
-        _ => anyhow::bail!(
-            "{}: a rig is read from a .glb or .bvh file (USD and .gltf rigs are not read yet)",
-            path.display()
-        ),
     }
 }

@@ -116,6 +116,30 @@ pub fn encode(
     })
 }
 
+/// The skeleton and clip of a motion file, by its extension: a BVH, a glTF binary or omg's
+/// `.usda` (binary USD is refused with a message).
+pub fn read_motion(path: &Path) -> Result<(Skeleton, Clip)> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("glb") => {
+            let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+            glb_read::read(&bytes, path)
+        }
+        Some("usda") => {
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            usda_read::read(&text, path)
+        }
+        Some("usd" | "usdc" | "usdz") => Err(Error::invalid(
+            path,
+            "binary USD is not read (expected omg's .usda, a .bvh or a .glb)",
+        )),
+        _ => Ok(bvh::read(path, bvh::ReadOptions::default()).map(|f| (f.skeleton, f.clip))?),
+    }
+}
+
 /// Encodes and writes `path` atomically, the format chosen by its extension.
 pub fn write_file(
     path: &Path,

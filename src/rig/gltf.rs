@@ -1,6 +1,7 @@
 //! A [`Rig`] from a glTF binary: the first skin's joints, their parents from the nodes'
-//! children, and their rest positions from the nodes' translations, rotations and scales
-//! composed down from the scene's roots.
+//! children, and their rest transforms from the nodes' translations, rotations and scales
+//! composed down from the scene's roots. [`GltfRig`] keeps what writing an animation back into
+//! the same file needs ([`super::gltf_write`]).
 
 use std::path::Path;
 
@@ -10,10 +11,39 @@ use gltf::json;
 use super::{Rig, RigJoint};
 use crate::error::{Error, Result};
 
+/// A rig read from a glTF binary, with the file itself.
+#[derive(Clone, Debug)]
+pub struct GltfRig {
+    /// The skin's joints in skin order.
+    pub rig: Rig,
+    /// Each joint's node index.
+    pub nodes: Vec<usize>,
+    /// Each joint's rest world matrix (the file's units).
+    pub rest_world: Vec<DMat4>,
+    /// Each joint's node parent's rest world matrix (identity for a scene root).
+    pub parent_rest_world: Vec<DMat4>,
+    /// Each joint's nearest ancestor among the skin's joints, through nodes outside the skin
+    /// (`None` for the skin's root): the same as the rig joint's parent.
+    pub joint_ancestor: Vec<Option<usize>>,
+    /// The glTF JSON, unchanged, as a generic value (so nothing the `gltf` crate does not model
+    /// is lost when it is written back).
+    pub json: serde_json::Value,
+    /// The binary chunk.
+    pub bin: Vec<u8>,
+}
+
 /// The rig in the GLB `bytes` (read from `path`, named in errors).
 pub fn read(bytes: &[u8], path: &Path) -> Result<Rig> {
-    let (json_bytes, _) = crate::io::glb_read::chunks(bytes, path)?;
+    Ok(read_full(bytes, path)?.rig)
+}
+
+/// The rig in the GLB `bytes` with the file's JSON and binary chunk (read from `path`, named in
+/// errors).
+pub fn read_full(bytes: &[u8], path: &Path) -> Result<GltfRig> {
+    let (json_bytes, bin) = crate::io::glb_read::chunks(bytes, path)?;
     let root = json::Root::from_slice(json_bytes)
+        .map_err(|e| Error::invalid(path, format!("bad glTF JSON: {e}")))?;
+    let value: serde_json::Value = serde_json::from_slice(json_bytes)
         .map_err(|e| Error::invalid(path, format!("bad glTF JSON: {e}")))?;
     let skin = root.skins.first().ok_or_else(|| {
         Error::invalid(
@@ -22,6 +52,15 @@ pub fn read(bytes: &[u8], path: &Path) -> Result<Rig> {
         )
     })?;
     let nodes: Vec<usize> = skin.joints.iter().map(|n| n.value()).collect();
+    if let Some(&bad) = nodes.iter().find(|&&n| n >= root.nodes.len()) {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "the skin names node {bad}, but the file has {}",
+                root.nodes.len()
+            ),
+        ));
+    }
     // Every node's parent, to compose world transforms through nodes outside the skin too.
     let mut node_parent = vec![None; root.nodes.len()];
     for (i, n) in root.nodes.iter().enumerate() {
@@ -48,13 +87,13 @@ pub fn read(bytes: &[u8], path: &Path) -> Result<Rig> {
             DVec3::from(t),
         )
     };
-    let world = |i: usize| {
-        let mut m = local(i);
+    let world = |i: Option<usize>| {
+        let mut m = DMat4::IDENTITY;
         let mut at = i;
         let mut hops = 0;
-        while let Some(p) = node_parent[at] {
+        while let Some(p) = at {
             m = local(p) * m;
-            at = p;
+            at = node_parent[p];
             hops += 1;
             if hops > root.nodes.len() {
                 break;
@@ -62,13 +101,11 @@ pub fn read(bytes: &[u8], path: &Path) -> Result<Rig> {
         }
         m
     };
-    let joints = nodes
+    let joint_ancestor: Vec<Option<usize>> = nodes
         .iter()
-        .enumerate()
-        .map(|(k, &n)| {
-            // The nearest ancestor node that is a joint of the skin.
+        .map(|&n| {
             let mut p = node_parent[n];
-            let parent = loop {
+            loop {
                 match p {
                     None => break None,
                     Some(q) => match nodes.iter().position(|&m| m == q) {
@@ -76,17 +113,34 @@ pub fn read(bytes: &[u8], path: &Path) -> Result<Rig> {
                         None => p = node_parent[q],
                     },
                 }
-            };
+            }
+        })
+        .collect();
+    let rest_world: Vec<DMat4> = nodes.iter().map(|&n| world(Some(n))).collect();
+    let joints = nodes
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| {
+            let (_, rotation, translation) = rest_world[k].to_scale_rotation_translation();
             RigJoint {
                 name: root.nodes[n]
                     .name
                     .clone()
                     .unwrap_or_else(|| format!("joint{k}")),
-                parent,
-                rest: world(n).transform_point3(DVec3::ZERO),
+                parent: joint_ancestor[k],
+                rest: translation,
+                rest_rotation: rotation.normalize(),
                 end: None,
             }
         })
         .collect();
-    Ok(Rig { joints })
+    Ok(GltfRig {
+        rig: Rig { joints },
+        parent_rest_world: nodes.iter().map(|&n| world(node_parent[n])).collect(),
+        rest_world,
+        nodes,
+        joint_ancestor,
+        json: value,
+        bin: bin.to_vec(),
+    })
 }

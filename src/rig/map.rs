@@ -407,6 +407,7 @@ mod tests {
                 name: name.to_string(),
                 parent,
                 rest: DVec3::from(at),
+                rest_rotation: glam::DQuat::IDENTITY,
                 end: None,
             });
             joints.len() - 1

@@ -4,11 +4,26 @@
 //!
 //! - [`gltf`]: a rig from a glTF binary's first skin (rest pose from the nodes' transforms).
 //! - [`map`]: the automatic joint map and its report (`omg rig inspect`).
+//! - [`transfer`]: a motion moved onto a rig (world rotations and positions per frame), with
+//!   [`chain`]'s arc-length sampling and leg IK.
+//! - [`character`]: a character file read and mapped, and a motion retargeted onto it.
+//! - [`fidelity`]: how closely the moved motion follows its source.
+//! - [`gltf_write`] and [`bvh`]: the moved motion written as an animation added to the user's
+//!   glTF binary, or as a BVH on the rig's skeleton.
 
+pub mod bvh;
+pub mod chain;
+pub mod character;
+pub mod fidelity;
 pub mod gltf;
+pub mod gltf_write;
 pub mod map;
+pub mod transfer;
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
+
+use crate::motion::fk::Transform;
+use crate::motion::skeleton::{JointId, Skeleton};
 
 /// One joint of a rig.
 #[derive(Clone, Debug, PartialEq)]
@@ -19,6 +34,9 @@ pub struct RigJoint {
     pub parent: Option<usize>,
     /// Its rest position in the file's world space (the file's units; Y up).
     pub rest: DVec3,
+    /// Its rest orientation in the file's world space (a glTF node's composed rotation; a BVH
+    /// joint's world rotation in the frame taken as rest).
+    pub rest_rotation: DQuat,
     /// Where its end site is at rest (a BVH leaf's `End Site`: the paw's sole or the head's
     /// top), when the file says.
     pub end: Option<DVec3>,
@@ -39,6 +57,41 @@ pub struct Rig {
 }
 
 impl Rig {
+    /// The rig of `skeleton` posed by `world` (its joints' world transforms, one per joint, as
+    /// [`crate::motion::fk::pose_world`] gives them): names, parents, positions, orientations and
+    /// end sites.
+    pub fn from_pose(skeleton: &Skeleton, world: &[Transform]) -> Rig {
+        let joints = skeleton
+            .joints()
+            .iter()
+            .enumerate()
+            .zip(world)
+            .map(|((i, j), w)| RigJoint {
+                name: j.name.clone(),
+                parent: j.parent.map(|p| p.0),
+                rest: w.translation,
+                rest_rotation: w.rotation,
+                end: skeleton
+                    .is_leaf(JointId(i))
+                    .then(|| w.translation + w.rotation * skeleton.end_site_or_default(JointId(i))),
+            })
+            .collect();
+        Rig { joints }
+    }
+
+    /// The joints in an order that puts every parent before its children (roots first, then
+    /// breadth first); joints on a parent cycle are left out.
+    pub fn order(&self) -> Vec<usize> {
+        let children = self.children();
+        let mut out = self.roots();
+        let mut at = 0;
+        while at < out.len() {
+            out.extend(children[out[at]].iter().copied());
+            at += 1;
+        }
+        out
+    }
+
     /// The children of each joint, in file order.
     pub fn children(&self) -> Vec<Vec<usize>> {
         let mut out = vec![Vec::new(); self.joints.len()];

@@ -1,0 +1,135 @@
+//! A user's character read from disk, mapped, and a motion retargeted onto it: the one call
+//! `omg retarget` and `omg generate --rig` make.
+
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use serde_json::Value;
+
+use super::fidelity::{self, Fidelity};
+use super::gltf::GltfRig;
+use super::map::{self, Mapping};
+use super::transfer::{self, Moved, Source};
+use super::Rig;
+use crate::error::{Error, Result};
+use crate::motion::{fk, Clip, Skeleton};
+
+/// What a character file holds.
+#[derive(Clone, Debug)]
+pub enum Body {
+    /// A glTF binary: the skin's rig and the file, written back with the animation added.
+    Glb(Box<GltfRig>),
+    /// A BVH: its skeleton in the first frame (no mesh).
+    Bvh(Rig),
+}
+
+/// A character: its file, its rig and the joint map.
+#[derive(Clone, Debug)]
+pub struct Character {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// The file's contents.
+    pub body: Body,
+    /// Its body parts.
+    pub map: Mapping,
+}
+
+impl Character {
+    /// Reads and maps the character in `path` (`.glb` or `.bvh`).
+    pub fn load(path: &Path) -> Result<Character> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        let body = match ext.as_str() {
+            "glb" => {
+                let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+                Body::Glb(Box::new(super::gltf::read_full(&bytes, path)?))
+            }
+            "bvh" => {
+                // A BVH's offsets need not be a standing pose; its first frame is the one to map.
+                let file = crate::io::bvh::read(path, crate::io::bvh::ReadOptions::default())?;
+                let mut first = Vec::new();
+                fk::pose_world(&file.skeleton, &file.clip, 0, &mut first);
+                Body::Bvh(Rig::from_pose(&file.skeleton, &first))
+            }
+            _ => {
+                return Err(Error::invalid(
+                    path,
+                    format!(
+                        "a character is read from a .glb or .bvh file, not '.{ext}' (USD and \
+                         .gltf characters are not read yet: export a .glb)"
+                    ),
+                ))
+            }
+        };
+        let rig = match &body {
+            Body::Glb(g) => &g.rig,
+            Body::Bvh(r) => r,
+        };
+        let map = map::auto(rig, path)?;
+        Ok(Character {
+            path: path.to_path_buf(),
+            body,
+            map,
+        })
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &Rig {
+        match &self.body {
+            Body::Glb(g) => &g.rig,
+            Body::Bvh(r) => r,
+        }
+    }
+
+    /// The rig's standing height: its highest rest joint over its lowest (the file's units).
+    pub fn height(&self) -> f64 {
+        let ys = self.rig().joints.iter().map(|j| j.rest.y);
+        ys.clone().fold(f64::NEG_INFINITY, f64::max) - ys.fold(f64::INFINITY, f64::min)
+    }
+
+    /// `clip` on `skeleton` (omg's or any quadruped motion read from `source`, named in
+    /// errors) moved onto this character, with how closely it follows.
+    pub fn retarget(
+        &self,
+        skeleton: &Skeleton,
+        clip: &Clip,
+        source: &Path,
+    ) -> Result<(Moved, Fidelity)> {
+        clip.check_fits(skeleton)?;
+        let rest = Rig::from_pose(skeleton, &fk::rest_world(skeleton));
+        let src_map = map::auto(&rest, source)?;
+        let positions: Vec<DVec3> = fk::positions(skeleton, clip);
+        let src = Source {
+            rig: &rest,
+            map: &src_map,
+            positions: &positions,
+            fps: clip.fps(),
+        };
+        let moved = transfer::transfer(&src, self.rig(), &self.map, &self.path)?;
+        let fidelity = fidelity::measure(&src, &moved, self.rig(), &self.map);
+        Ok((moved, fidelity))
+    }
+
+    /// The glTF binary of the character's own file with `moved` added as animation `name`.
+    pub fn glb(&self, moved: &Moved, name: &str, extras: Value) -> Result<Vec<u8>> {
+        match &self.body {
+            Body::Glb(g) => super::gltf_write::write(g, moved, name, extras),
+            Body::Bvh(_) => Err(Error::invalid(
+                &self.path,
+                "a BVH character has no mesh to write a .glb of: give the character as a .glb",
+            )),
+        }
+    }
+
+    /// The BVH text of `moved` on the character's skeleton.
+    pub fn bvh(&self, moved: &Moved, name: &str) -> Result<String> {
+        let (skeleton, clip) = super::bvh::skeleton_and_clip(self.rig(), moved, name)?;
+        Ok(crate::io::bvh::write(
+            &skeleton,
+            &clip,
+            crate::io::bvh::WriteOptions::default(),
+        ))
+    }
+}
