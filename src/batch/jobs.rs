@@ -22,7 +22,10 @@
 //! ```
 //!
 //! A job may also set `human_motion = "capture.bvh"` (a human motion file driving every task of
-//! the job, relative to this file) or `text_only = true` (no human motion: the text-only rollout).
+//! the job, relative to this file) or `text_only = true` (no human motion: the text-only rollout),
+//! and `rig = "character.glb"` (with `rig_map = "map.toml"` when its joints need naming): the
+//! motion is then written on that character, as the user's .glb with the animation added and a
+//! BVH on its skeleton (see `omg retarget`).
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -53,6 +56,8 @@ struct Settings {
     checkpoint: Option<Spanned<String>>,
     human_motion: Option<Spanned<String>>,
     text_only: Option<Spanned<bool>>,
+    rig: Option<Spanned<String>>,
+    rig_map: Option<Spanned<String>>,
     out: Option<Spanned<String>>,
 }
 
@@ -74,6 +79,8 @@ struct JobToml {
     checkpoint: Option<Spanned<String>>,
     human_motion: Option<Spanned<String>>,
     text_only: Option<Spanned<bool>>,
+    rig: Option<Spanned<String>>,
+    rig_map: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -162,6 +169,14 @@ macro_rules! layer_of {
                 at: m.at,
             }),
             text_only: given(&$t.text_only),
+            rig: given(&$t.rig).map(|m| Given {
+                value: $resolve(&m.value),
+                at: m.at,
+            }),
+            rig_map: given(&$t.rig_map).map(|m| Given {
+                value: $resolve(&m.value),
+                at: m.at,
+            }),
         }
     };
 }

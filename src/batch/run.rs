@@ -23,8 +23,10 @@ use crate::text::encoder::{self, TextEncoder};
 use super::jobs::{JobFile, MotionSpec, Task};
 use super::lock::{Holder, Lock};
 use super::manifest::{files_intact, sha256, Journal, Manifest, Status, TaskRecord};
+use super::settings::RigSpec;
 use super::shard::{selected, Shard};
 use super::task::{self, key};
+use crate::rig::character::Character;
 
 pub use super::task::file_path;
 
@@ -265,6 +267,7 @@ fn previous_records(manifest: &Path, journal: &Path) -> Result<HashMap<String, T
 /// texts and its key.
 struct Inputs {
     checkpoints: BTreeMap<Option<PathBuf>, Checkpoint>,
+    characters: BTreeMap<RigSpec, Character>,
     texts: Vec<Texts>,
     keys: Vec<String>,
 }
@@ -273,8 +276,19 @@ impl Inputs {
     fn load(tasks: &[&Task], registry: &[Species]) -> Result<Inputs> {
         let mut checkpoints = BTreeMap::new();
         let mut motion_hash: BTreeMap<&MotionSpec, String> = BTreeMap::new();
+        let mut characters = BTreeMap::new();
+        let mut rig_hash: BTreeMap<&RigSpec, String> = BTreeMap::new();
         for t in tasks {
             let s = &t.settings;
+            if let Some(r) = s.rig.as_ref().filter(|r| !characters.contains_key(*r)) {
+                let ch = Character::load_with(&r.path, r.map.as_deref())?;
+                let mut bytes = std::fs::read(&r.path).map_err(|e| Error::io(&r.path, e))?;
+                if let Some(m) = &r.map {
+                    bytes.extend(std::fs::read(m).map_err(|e| Error::io(m, e))?);
+                }
+                rig_hash.insert(r, sha256(&bytes));
+                characters.insert(r.clone(), ch);
+            }
             if !checkpoints.contains_key(&s.checkpoint) {
                 let ck = Checkpoint::load(s.checkpoint.as_deref())?;
                 checkpoints.insert(s.checkpoint.clone(), ck);
@@ -297,11 +311,13 @@ impl Inputs {
             .zip(&texts)
             .map(|(t, x)| {
                 let ck = &checkpoints[&t.settings.checkpoint];
-                key(t, x, &ck.sha256, &motion_hash[&t.settings.motion])
+                let rig = t.settings.rig.as_ref().map(|r| rig_hash[r].as_str());
+                key(t, x, &ck.sha256, &motion_hash[&t.settings.motion], rig)
             })
             .collect();
         Ok(Inputs {
             checkpoints,
+            characters,
             texts,
             keys,
         })
@@ -388,7 +404,8 @@ impl Running<'_> {
             self.embeddings[&texts.animal].as_slice(),
             self.embeddings[&texts.human].as_slice(),
         );
-        let result = task::run(t, motion, ck, embedded, self.out, &mut record);
+        let character = t.settings.rig.as_ref().map(|r| &self.inputs.characters[r]);
+        let result = task::run(t, motion, ck, character, embedded, self.out, &mut record);
         if let Err(e) = result {
             record.status = Status::Failed;
             record.error = Some(e.to_string());

@@ -49,6 +49,17 @@ pub struct TaskSettings {
     pub checkpoint: Option<PathBuf>,
     /// The human motion source.
     pub motion: MotionSpec,
+    /// The user's character to animate instead of the species' own skeleton.
+    pub rig: Option<RigSpec>,
+}
+
+/// A user's character and its joint map, as a job or the command line names them.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct RigSpec {
+    /// The character file (`.glb` or `.bvh`).
+    pub path: PathBuf,
+    /// A TOML joint map overriding the automatic one.
+    pub map: Option<PathBuf>,
 }
 
 impl Default for TaskSettings {
@@ -63,6 +74,7 @@ impl Default for TaskSettings {
             previews: false,
             checkpoint: None,
             motion: MotionSpec::Library,
+            rig: None,
         }
     }
 }
@@ -128,6 +140,10 @@ pub struct Layer {
     pub human_motion: Option<Given<PathBuf>>,
     /// The text-only rollout.
     pub text_only: Option<Given<bool>>,
+    /// A character to animate (`.glb` or `.bvh`).
+    pub rig: Option<Given<PathBuf>>,
+    /// Its joint map (TOML).
+    pub rig_map: Option<Given<PathBuf>>,
 }
 
 /// The name of setting `key` where it was given: `seconds = 0` in a job file, `--seconds 0` on
@@ -220,8 +236,85 @@ impl TaskSettings {
             (None, Some(_)) => MotionSpec::TextOnly,
             (None, None) => MotionSpec::Library,
         };
+        let given = last(layers, |l| &l.formats).is_some();
+        s.rig = rig(
+            last(layers, |l| &l.rig),
+            last(layers, |l| &l.rig_map),
+            &mut s,
+            given,
+            fail,
+        )?;
         Ok(s)
     }
+}
+
+/// The character setting, checked: the file exists and is a .glb or .bvh, a map comes with a
+/// character, and the formats are ones a character is written in (USD on a user's rig is not
+/// written yet; a BVH character has no mesh for a .glb). Unless formats were `given`, a
+/// character's are glb and bvh (bvh alone for a BVH character).
+fn rig(
+    rig: Option<&Given<PathBuf>>,
+    map: Option<&Given<PathBuf>>,
+    s: &mut TaskSettings,
+    given: bool,
+    fail: &dyn Fn(Origin, String) -> Error,
+) -> Result<Option<RigSpec>> {
+    let Some(r) = rig else {
+        return match map {
+            Some(m) => Err(fail(
+                m.at,
+                format!(
+                    "{}: a joint map needs a character (rig) to apply to",
+                    named("rig_map", &format!("{:?}", m.value.display()), m.at)
+                ),
+            )),
+            None => Ok(None),
+        };
+    };
+    let what = named("rig", &format!("{:?}", r.value.display()), r.at);
+    let ext = r
+        .value
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    if ext != "glb" && ext != "bvh" {
+        return Err(fail(
+            r.at,
+            format!("{what}: expected a .glb (skinned character) or .bvh file"),
+        ));
+    }
+    if !r.value.is_file() {
+        return Err(fail(r.at, format!("{what}: no such file")));
+    }
+    if let Some(m) = map.filter(|m| !m.value.is_file()) {
+        let what = named("rig_map", &format!("{:?}", m.value.display()), m.at);
+        return Err(fail(m.at, format!("{what}: no such file")));
+    }
+    if !given {
+        s.formats = if ext == "glb" {
+            vec![Format::Glb, Format::Bvh]
+        } else {
+            vec![Format::Bvh]
+        };
+    }
+    if s.formats.contains(&Format::Usda) {
+        return Err(fail(
+            r.at,
+            format!(
+                "{what}: USD output on a user's character is not written yet; ask for formats = [\"glb\", \"bvh\"] (--formats glb,bvh)"
+            ),
+        ));
+    }
+    if ext == "bvh" && s.formats.contains(&Format::Glb) {
+        return Err(fail(
+            r.at,
+            format!("{what}: a BVH character has no mesh to write a .glb of; ask for bvh only"),
+        ));
+    }
+    Ok(Some(RigSpec {
+        path: r.value.clone(),
+        map: map.map(|m| m.value.clone()),
+    }))
 }
 
 fn formats(

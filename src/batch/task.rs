@@ -9,6 +9,7 @@ use crate::generate::{self, Motion, Request, Texts};
 use crate::io::{self, atomic::write_atomic, ExportOptions};
 use crate::motion::{Clip, Skeleton};
 use crate::preview;
+use crate::rig::character::Character;
 
 use super::jobs::Task;
 use super::manifest::{sha256, CheckpointRecord, FileFormat, FileRecord, Status, TaskRecord};
@@ -50,7 +51,13 @@ pub fn file_path(task: &Task, format: io::Format) -> String {
 }
 
 /// What a task's output depends on, hashed.
-pub(super) fn key(task: &Task, texts: &Texts, checkpoint: &str, motion_hash: &str) -> String {
+pub(super) fn key(
+    task: &Task,
+    texts: &Texts,
+    checkpoint: &str,
+    motion_hash: &str,
+    rig_hash: Option<&str>,
+) -> String {
     let formats: Vec<&str> = task
         .settings
         .formats
@@ -67,6 +74,9 @@ pub(super) fn key(task: &Task, texts: &Texts, checkpoint: &str, motion_hash: &st
     if task.settings.previews {
         value["previews"] = serde_json::json!(true);
     }
+    if let Some(rig) = rig_hash {
+        value["rig"] = serde_json::json!(rig);
+    }
     sha256(value.to_string().as_bytes())
 }
 
@@ -76,6 +86,7 @@ pub(super) fn run(
     t: &Task,
     motion: Motion,
     ck: &Checkpoint,
+    character: Option<&Character>,
     (animal_text, human_text): (&[f32], &[f32]),
     out: &Path,
     record: &mut TaskRecord,
@@ -98,8 +109,28 @@ pub(super) fn run(
         name: format!("{}_{}", t.species.name, stem.replace('-', "_")),
         ..ExportOptions::default()
     };
+    let moved = match character {
+        Some(ch) => Some(ch.retarget(&g.skeleton, &g.clip, Path::new(&t.id))?.0),
+        None => None,
+    };
     for &format in &t.settings.formats {
-        let bytes = io::encode(format, &g.skeleton, &g.clip, &options)?;
+        let bytes = match (character, &moved) {
+            (Some(ch), Some(m)) => match format {
+                io::Format::Glb => ch.glb(
+                    m,
+                    &t.prompt,
+                    serde_json::json!({"omg": {"prompt": t.prompt, "species": t.species.name,
+                        "seed": t.seed, "version": VERSION, "contacts": ch.contacts(m)}}),
+                )?,
+                io::Format::Bvh => ch.bvh(m, &options.name)?.into_bytes(),
+                io::Format::Usda => {
+                    return Err(Error::Argument(
+                        "USD output on a user's character is not written yet".into(),
+                    ))
+                }
+            },
+            _ => io::encode(format, &g.skeleton, &g.clip, &options)?,
+        };
         let rel = file_path(t, format);
         let path = out.join(&rel);
         if !path.starts_with(out) {

@@ -23,9 +23,10 @@ use super::batch::{default_jobs, execute, exit_code, Progress};
 pub struct GenerateArgs {
     /// What the animal does, e.g. "a dog jumps over a log".
     prompt: String,
-    /// The species to animate (`omg species` lists them).
-    #[arg(long)]
-    species: String,
+    /// The species to animate (`omg species` lists them); with --rig it may be left out when
+    /// the character's file name names one (`Fox.glb` → fox).
+    #[arg(long, required_unless_present = "rig")]
+    species: Option<String>,
     /// Seed: different seeds pick different fitting human motions.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -59,6 +60,13 @@ pub struct GenerateArgs {
     /// (`Hips = "pelvis"`), for rigs with other names.
     #[arg(long, value_name = "FILE", requires = "human_motion")]
     joint_map: Option<PathBuf>,
+    /// Animate this character instead of the species' own skeleton: a .glb with a skinned
+    /// mesh (written back with the animation added) or a .bvh skeleton (see `omg retarget`).
+    #[arg(long, value_name = "CHARACTER")]
+    rig: Option<PathBuf>,
+    /// A TOML file naming the --rig character's joints for body parts (see `omg retarget`).
+    #[arg(long, value_name = "MAP.toml", requires = "rig")]
+    rig_map: Option<PathBuf>,
     /// Use no human motion: the text-only autoregressive rollout.
     #[arg(long, conflicts_with = "human_motion")]
     text_only: bool,
@@ -88,7 +96,12 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
     if let Some(bad) = prompt::check(&args.prompt) {
         bail!("{bad}");
     }
-    let species = species::lookup(&args.species, &registry).map_err(anyhow::Error::msg)?;
+    let name = match (&args.species, &args.rig) {
+        (Some(s), _) => s.clone(),
+        (None, Some(rig)) => species_of_file(rig, &registry)?,
+        (None, None) => bail!("--species is needed"),
+    };
+    let species = species::lookup(&name, &registry).map_err(anyhow::Error::msg)?;
     let given = Layer {
         seconds: args.seconds.map(Given::flag),
         fps: args.fps.map(Given::flag),
@@ -101,6 +114,8 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         checkpoint: args.checkpoint.clone().map(|c| Given::flag(Some(c))),
         human_motion: args.human_motion.clone().map(Given::flag),
         text_only: args.text_only.then(|| Given::flag(true)),
+        rig: args.rig.clone().map(Given::flag),
+        rig_map: args.rig_map.clone().map(Given::flag),
     };
     let settings = TaskSettings::resolve(&[&given], &|_, m| Error::Argument(m))?;
     let joint_map = args
@@ -145,4 +160,31 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(exit_code(&summary))
+}
+
+/// The species a character's file name names (`Fox.glb`, `red_fox_rig.glb` → fox): a word of
+/// the stem that is a species' name or alias.
+fn species_of_file(rig: &std::path::Path, registry: &[species::Species]) -> anyhow::Result<String> {
+    let stem = rig
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    let words: Vec<&str> = stem
+        .split(|c: char| !c.is_ascii_alphanumeric())
+        .filter(|w| !w.is_empty())
+        .collect();
+    for w in &words {
+        if let Ok(s) = species::lookup(w, registry) {
+            return Ok(s.name);
+        }
+    }
+    bail!(
+        "{}: its name names no species ({}); give --species",
+        rig.display(),
+        registry
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
 }

@@ -25,6 +25,10 @@ pub struct RetargetArgs {
     /// The animation's name in the .glb (default: the motion's file stem).
     #[arg(long)]
     name: Option<String>,
+    /// A TOML file naming the character's joints for body parts (hips, spine, neck, head, tail,
+    /// left_front, right_front, left_hind, right_hind), in place of the automatic map.
+    #[arg(long, value_name = "MAP.toml")]
+    joint_map: Option<PathBuf>,
 }
 
 /// Runs `omg retarget`.
@@ -34,7 +38,7 @@ pub fn run(args: RetargetArgs) -> anyhow::Result<()> {
         .file_stem()
         .map_or_else(|| "omg".into(), |s| s.to_string_lossy().into_owned());
     let outputs = outputs(&args.out, &stem, &args.rig)?;
-    let character = Character::load(&args.rig)?;
+    let character = Character::load_with(&args.rig, args.joint_map.as_deref())?;
     let (skeleton, clip) = omg::io::read_motion(&args.motion)?;
     let (moved, fit) = character.retarget(&skeleton, &clip, &args.motion)?;
     let name = args.name.clone().unwrap_or_else(|| stem.clone());
@@ -46,6 +50,7 @@ pub fn run(args: RetargetArgs) -> anyhow::Result<()> {
                 serde_json::json!({"omg": {
                     "version": env!("CARGO_PKG_VERSION"),
                     "source": args.motion.file_name().map(|n| n.to_string_lossy().into_owned()),
+                    "contacts": character.contacts(&moved),
                 }}),
             )?,
             _ => character.bvh(&moved, &name)?.into_bytes(),

@@ -25,14 +25,21 @@ enum RigCommand {
         /// Print the map as JSON (joint names) instead.
         #[arg(long)]
         json: bool,
+        /// A TOML joint map whose parts replace the automatic ones (see `omg retarget`).
+        #[arg(long, value_name = "MAP.toml")]
+        joint_map: Option<PathBuf>,
     },
 }
 
 /// Runs `omg rig`.
 pub fn run(args: RigArgs) -> anyhow::Result<()> {
     match args.command {
-        RigCommand::Inspect { character, json } => {
-            let ch = Character::load(&character)?;
+        RigCommand::Inspect {
+            character,
+            json,
+            joint_map,
+        } => {
+            let ch = Character::load_with(&character, joint_map.as_deref())?;
             let (rig, m) = (ch.rig(), &ch.map);
             if json {
                 let name = |j: &usize| rig.joints[*j].name.clone();

@@ -37,6 +37,12 @@ pub struct Character {
 impl Character {
     /// Reads and maps the character in `path` (`.glb` or `.bvh`).
     pub fn load(path: &Path) -> Result<Character> {
+        Character::load_with(path, None)
+    }
+
+    /// Reads the character in `path` and maps it, the parts `joint_map` names (a TOML file,
+    /// [`super::joint_map`]) in place of the automatic ones.
+    pub fn load_with(path: &Path, joint_map: Option<&Path>) -> Result<Character> {
         let ext = path
             .extension()
             .map(|e| e.to_string_lossy().to_lowercase())
@@ -67,7 +73,10 @@ impl Character {
             Body::Glb(g) => &g.rig,
             Body::Bvh(r) => r,
         };
-        let map = map::auto(rig, path)?;
+        let map = match joint_map {
+            Some(file) => super::joint_map::apply(rig, path, file)?,
+            None => map::auto(rig, path)?,
+        };
         Ok(Character {
             path: path.to_path_buf(),
             body,
@@ -121,6 +130,20 @@ impl Character {
                 "a BVH character has no mesh to write a .glb of: give the character as a .glb",
             )),
         }
+    }
+
+    /// Per paw joint (by name), the runs of frames `[first, last]` in which it is planted:
+    /// contact curves for game engines and clean-up tools (written into the .glb animation's
+    /// `extras.omg.contacts`).
+    pub fn contacts(&self, moved: &Moved) -> Value {
+        let mut out = serde_json::Map::new();
+        for (k, leg) in self.map.legs.iter().enumerate() {
+            let paw = *leg.joints.last().expect("a leg has joints");
+            let runs: Vec<[usize; 2]> =
+                moved.contacts(k).into_iter().map(|(a, b)| [a, b]).collect();
+            out.insert(self.rig().joints[paw].name.clone(), serde_json::json!(runs));
+        }
+        Value::Object(out)
     }
 
     /// The BVH text of `moved` on the character's skeleton.

@@ -44,6 +44,8 @@ pub enum Told {
     Name,
     /// Its rest position across the forward axis.
     Position,
+    /// The user's joint map.
+    Map,
 }
 
 /// One leg: its joints from the upper one (hip or shoulder) to the paw.
@@ -377,6 +379,7 @@ pub fn report(rig: &Rig, m: &Mapping) -> String {
         let from = match leg.side_from {
             Told::Name => "side from the names",
             Told::Position => "side from the rest pose",
+            Told::Map => "from the joint map",
         };
         out.push_str(&format!("  {part:<12} {} ({from})\n", names(&leg.joints)));
     }

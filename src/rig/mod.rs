@@ -3,7 +3,8 @@
 //! four legs, found from names in the common conventions and from the topology and rest pose.
 //!
 //! - [`gltf`]: a rig from a glTF binary's first skin (rest pose from the nodes' transforms).
-//! - [`map`]: the automatic joint map and its report (`omg rig inspect`).
+//! - [`map`]: the automatic joint map and its report (`omg rig inspect`); [`joint_map`]: a
+//!   user's TOML map that overrides it part by part.
 //! - [`transfer`]: a motion moved onto a rig (world rotations and positions per frame), with
 //!   [`chain`]'s arc-length sampling and leg IK.
 //! - [`character`]: a character file read and mapped, and a motion retargeted onto it.
@@ -17,6 +18,7 @@ pub mod character;
 pub mod fidelity;
 pub mod gltf;
 pub mod gltf_write;
+pub mod joint_map;
 pub mod map;
 pub mod transfer;
 

@@ -78,6 +78,21 @@ impl Moved {
     pub fn frames(&self) -> usize {
         self.position.len() / self.joints.max(1)
     }
+
+    /// The runs of frames (first, last; inclusive) in which leg `k`'s paw was planted.
+    pub fn contacts(&self, k: usize) -> Vec<(usize, usize)> {
+        let mut out: Vec<(usize, usize)> = Vec::new();
+        for (t, p) in self.planted.iter().enumerate() {
+            if !p[k] {
+                continue;
+            }
+            match out.last_mut() {
+                Some(run) if run.1 + 1 == t => run.1 = t,
+                _ => out.push((t, t)),
+            }
+        }
+        out
+    }
 }
 
 /// One chain of corresponding joints: the rig's and the source's, each from a common start.
