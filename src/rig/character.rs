@@ -107,8 +107,18 @@ impl Character {
         source: &Path,
     ) -> Result<(Moved, Fidelity)> {
         clip.check_fits(skeleton)?;
-        let rest = Rig::from_pose(skeleton, &fk::rest_world(skeleton));
-        let src_map = map::auto(&rest, source)?;
+        // The source's standing pose: its rest (omg's skeletons stand at rest), else, for a
+        // capture whose offsets are not a standing pose, its first frame.
+        let mut rest = Rig::from_pose(skeleton, &fk::rest_world(skeleton));
+        let src_map = match map::auto(&rest, source) {
+            Ok(m) => m,
+            Err(at_rest) => {
+                let mut first = Vec::new();
+                fk::pose_world(skeleton, clip, 0, &mut first);
+                rest = Rig::from_pose(skeleton, &first);
+                map::auto(&rest, source).map_err(|_| at_rest)?
+            }
+        };
         let positions: Vec<DVec3> = fk::positions(skeleton, clip);
         let src = Source {
             rig: &rest,

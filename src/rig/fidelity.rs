@@ -9,8 +9,8 @@ use super::map::Mapping;
 use super::transfer::{Moved, Source};
 use super::Rig;
 
-/// How far (standing hip heights) a paw must be to one side of the body's midline, on both the
-/// source and the rig, for opposite sides to count as a swap.
+/// How far (standing hip heights) a paw must be across the body's midline from its own side to
+/// count as having swapped sides.
 pub const SIDE_MARGIN: f64 = 0.05;
 
 /// Errors in standing hip heights (mean over frames, and the worst frame) and contact facts.
@@ -29,8 +29,8 @@ pub struct Fidelity {
     pub planted_lift: f64,
     /// The deepest a rig paw went under its rest clearance (rig units; 0 when never).
     pub under_floor: f64,
-    /// Frames in which a paw was clearly on one side of the body's midline in the source and
-    /// clearly on the other on the rig.
+    /// Frames in which a rig paw was clearly across the body's midline from its own side while
+    /// the source's was not.
     pub side_swaps: usize,
 }
 
@@ -116,11 +116,17 @@ pub fn measure(source: &Source, moved: &Moved, rig: &Rig, map: &Mapping) -> Fide
                 planted_lift = planted_lift.max(lift);
             }
             under_floor = under_floor.max(-lift);
-            // Sideways from the body's midline, in standing hip heights; clearly on one side in
-            // the source and clearly on the other on the rig is a swap.
-            let s_side = (src(t, sj) - src(t, source.map.hips)).dot(sa) / hs;
-            let r_side = (dst(t, rj) - dst(t, map.hips)).dot(ra) / hr;
-            if s_side * r_side < 0.0 && s_side.abs().min(r_side.abs()) > SIDE_MARGIN {
+            // Sideways from the body's midline toward the leg's own side, in standing hip
+            // heights: the rig's paw clearly across the midline where the source's is not is a
+            // swap (where the source paw crosses under the body the rig need not follow).
+            let own = if map.legs[k].side == super::map::Side::Left {
+                1.0
+            } else {
+                -1.0
+            };
+            let s_side = own * (src(t, sj) - src(t, source.map.hips)).dot(sa) / hs;
+            let r_side = own * (dst(t, rj) - dst(t, map.hips)).dot(ra) / hr;
+            if r_side < -SIDE_MARGIN && s_side > SIDE_MARGIN {
                 swapped = true;
             }
         }
