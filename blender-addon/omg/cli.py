@@ -134,15 +134,17 @@ def model_args(checkpoint: str = "", text_model: str = "") -> list[str]:
 
 def generate_args(prompt: str, species_name: str, out_dir: str, *, seed: int = 0,
                   seconds: float = DEFAULT_SECONDS, fps: float = DEFAULT_FPS, in_place: bool = False, formats: tuple[str, ...] = (),
-                  checkpoint: str = "", text_model: str = "") -> list[str]:
+                  checkpoint: str = "", text_model: str = "", rig: str = "") -> list[str]:
     """Arguments of `omg generate` (without the executable). The prompt comes last, after `--`,
-    so a prompt starting with '-' is not read as an option."""
+    so a prompt starting with '-' is not read as an option. `rig`: a character file to animate."""
     args = ["generate", "--species", species_name, "--seed", str(int(seed)), "--seconds", _num(seconds),
             "--fps", _num(fps), "--progress", "json", "--previews", "-o", out_dir]
     if formats:
         args += ["--formats", ",".join(formats)]
     if in_place:
         args.append("--in-place")
+    if rig:
+        args += ["--rig", rig]
     args += model_args(checkpoint, text_model)
     return [*args, "--", prompt]
 

@@ -34,6 +34,11 @@ def set_scene_fps(scene, fps: float):
     scene.render.fps_base = ifps / fps
 
 
+def short_name(name: str) -> str:
+    """`name` cut to Blender's name length (63 bytes), with an ellipsis when cut."""
+    return _short(name)
+
+
 def _short(name: str) -> str:
     data = name.encode("utf-8")
     if len(data) <= MAX_NAME:

@@ -16,7 +16,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from bpy.types import Operator
 from bpy_extras.io_utils import ImportHelper
 
-from . import cli, importer, preferences, properties
+from . import cli, importer, preferences, properties, target
 
 #: The outcome of the last omg operator, for scripts (a failed operator called from Python raises
 #: RuntimeError with its report, so its return value is kept here too): "operator", "result"
@@ -68,6 +68,12 @@ class OMG_OT_generate(Operator):
                                options={'SKIP_SAVE'})
     import_format: EnumProperty(name="Import", items=importer.format_items(), default='GLB',
                                 options={'SKIP_SAVE'})
+    target: EnumProperty(name="Target Rig", items=[('SPECIES', "Species", ""), ('ARMATURE', "Armature", ""),
+                                                   ('FILE', "File", "")], default='SPECIES', options={'SKIP_SAVE'})
+    target_armature: StringProperty(name="Armature", description="Name of the armature object to animate",
+                                    options={'SKIP_SAVE'})
+    target_file: StringProperty(name="Character", description="A .glb or .bvh character", subtype='FILE_PATH',
+                                options={'SKIP_SAVE'})
     wait: BoolProperty(name="Wait", description="Block until omg finishes (for scripts)",
                        options={'SKIP_SAVE', 'HIDDEN'})
     timeout: FloatProperty(name="Timeout", description="With wait: seconds before omg is stopped (0: none)",
@@ -80,7 +86,31 @@ class OMG_OT_generate(Operator):
         p = {n: getattr(self if self.properties.is_property_set(n) else s, n) for n in names}
         p["fps"] = self.fps if self.properties.is_property_set("fps") and self.fps > 0 else (
             properties.scene_fps(context.scene) if s.use_scene_fps else s.fps)
+        p["target"] = self.target if self.properties.is_property_set("target") else s.target
+        if self.properties.is_property_set("target_armature"):
+            p["armature"] = bpy.data.objects.get(self.target_armature)
+            if p["armature"] is None or p["armature"].type != 'ARMATURE':
+                p["armature"] = None
+        else:
+            p["armature"] = s.target_armature
+        p["target_file"] = self.target_file if self.properties.is_property_set("target_file") else s.target_file
         return p
+
+    def _rig(self, p) -> str:
+        """The character file to pass as --rig ("" for the species' skeleton); an armature is
+        exported first."""
+        self._armature = None
+        if p["target"] == 'ARMATURE':
+            if p["armature"] is None:
+                raise cli.OmgError("Target Rig is Armature but no armature is chosen")
+            self._armature = p["armature"]
+            return target.export_armature(p["armature"], target.scratch_folder())
+        if p["target"] == 'FILE':
+            path = bpy.path.abspath(p["target_file"]) if p["target_file"] else ""
+            if not path or not os.path.isfile(path):
+                raise cli.OmgError(f"target rig file '{p['target_file']}' not found")
+            return path
+        return ""
 
     def _fail(self, context, message: str):
         self.report({'ERROR'}, message)
@@ -102,8 +132,10 @@ class OMG_OT_generate(Operator):
             except OSError as e:
                 raise cli.OmgError(f"cannot create the output folder {root}: {e.strerror or e}") from None
             prefs = preferences.get(context)
+            rig = self._rig(p)
             args = cli.generate_args(p["prompt"], p["species"], staging, seed=p["seed"], seconds=p["seconds"],
-                                     fps=p["fps"], in_place=p["in_place"],
+                                     fps=p["fps"], in_place=p["in_place"], rig=rig,
+                                     formats=("glb",) if self._armature is not None else (),
                                      checkpoint=bpy.path.abspath(prefs.checkpoint) if prefs.checkpoint else "",
                                      text_model=bpy.path.abspath(prefs.text_model) if prefs.text_model else "")
             self._run = cli.Run([exe, *args], staging)
@@ -195,7 +227,16 @@ class OMG_OT_generate(Operator):
             manifest = os.path.join(dest, "manifest.json")
             task = [t for t in cli.load_manifest(manifest) if t.status == "done"][0]
             scene = context.scene
-            arm, _objects, rng = importer.import_task(task, self._fmt, scene)
+            if self._armature is not None:
+                # The user's own armature: the motion becomes a new action on it.
+                arm = self._armature
+                importer.set_scene_fps(scene, task.fps)
+                action = target.apply_result(task.files["glb"], arm, importer.short_name(task.label),
+                                             task.prompt)
+                arm["omg_task"] = task.id
+                rng = (int(round(action.frame_range[0])), int(round(action.frame_range[1])))
+            else:
+                arm, _objects, rng = importer.import_task(task, self._fmt, scene)
             importer.set_frame_range(scene, [rng])
         except cli.OmgError as e:
             return self._fail(context, str(e))

@@ -39,6 +39,11 @@ class OMG_PT_generate(Panel):
             row.prop(s, "fps")
         col.prop(s, "in_place")
 
+        layout.prop(s, "target")
+        if s.target == 'ARMATURE':
+            layout.prop(s, "target_armature")
+        elif s.target == 'FILE':
+            layout.prop(s, "target_file")
         layout.prop(s, "output_dir")
         layout.prop(s, "import_format", expand=True)
 

@@ -7,7 +7,7 @@ import tempfile
 import threading
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 from bpy.types import PropertyGroup
 
 from . import cli, importer, preferences
@@ -153,6 +153,16 @@ class OMG_PG_settings(PropertyGroup):
                                default=DEFAULT_OUTPUT, subtype='DIR_PATH')
     import_format: EnumProperty(name="Import", description="Which of omg's files to import",
                                 items=importer.format_items(), default='GLB')
+    target: EnumProperty(name="Target Rig", description="What omg animates",
+                         items=[('SPECIES', "Species", "omg's own skeleton of the species, imported as a new object"),
+                                ('ARMATURE', "Armature", "Your armature (with the mesh it deforms): the motion "
+                                 "is added to it as a new action"),
+                                ('FILE', "File", "A character file (.glb or .bvh): imported with the motion")],
+                         default='SPECIES')
+    target_armature: PointerProperty(name="Armature", description="The armature to animate",
+                                     type=bpy.types.Object, poll=lambda self, o: o.type == 'ARMATURE')
+    target_file: StringProperty(name="Character", description="A quadruped character: .glb (skinned) or .bvh",
+                                default="", subtype='FILE_PATH')
     status: StringProperty(name="Status", description="What omg is doing or did last", default="")
     preview: StringProperty(name="Preview", description="Contact sheet of the last generated clip",
                             default="", subtype='FILE_PATH')

@@ -250,8 +250,8 @@ impl TaskSettings {
 
 /// The character setting, checked: the file exists and is a .glb or .bvh, a map comes with a
 /// character, and the formats are ones a character is written in (USD on a user's rig is not
-/// written yet; a BVH character has no mesh for a .glb). Unless formats were `given`, a
-/// character's are glb and bvh (bvh alone for a BVH character).
+/// a BVH character has no mesh for a .glb or .usda). Unless formats were `given`, a character's
+/// are all three (bvh alone for a BVH character).
 fn rig(
     rig: Option<&Given<PathBuf>>,
     map: Option<&Given<PathBuf>>,
@@ -292,23 +292,17 @@ fn rig(
     }
     if !given {
         s.formats = if ext == "glb" {
-            vec![Format::Glb, Format::Bvh]
+            vec![Format::Bvh, Format::Glb, Format::Usda]
         } else {
             vec![Format::Bvh]
         };
     }
-    if s.formats.contains(&Format::Usda) {
+    if ext == "bvh" && s.formats.iter().any(|&f| f != Format::Bvh) {
         return Err(fail(
             r.at,
             format!(
-                "{what}: USD output on a user's character is not written yet; ask for formats = [\"glb\", \"bvh\"] (--formats glb,bvh)"
+                "{what}: a BVH character has no mesh to write .glb or .usda of; ask for bvh only"
             ),
-        ));
-    }
-    if ext == "bvh" && s.formats.contains(&Format::Glb) {
-        return Err(fail(
-            r.at,
-            format!("{what}: a BVH character has no mesh to write a .glb of; ask for bvh only"),
         ));
     }
     Ok(Some(RigSpec {

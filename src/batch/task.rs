@@ -123,11 +123,7 @@ pub(super) fn run(
                         "seed": t.seed, "version": VERSION, "contacts": ch.contacts(m)}}),
                 )?,
                 io::Format::Bvh => ch.bvh(m, &options.name)?.into_bytes(),
-                io::Format::Usda => {
-                    return Err(Error::Argument(
-                        "USD output on a user's character is not written yet".into(),
-                    ))
-                }
+                io::Format::Usda => ch.usda(m, &options.name)?.into_bytes(),
             },
             _ => io::encode(format, &g.skeleton, &g.clip, &options)?,
         };

@@ -18,8 +18,8 @@ pub struct RetargetArgs {
     /// animation added) or a .bvh skeleton.
     #[arg(long, value_name = "CHARACTER")]
     rig: PathBuf,
-    /// Where to write: a .glb or .bvh file, or a folder (then MOTION-STEM.glb for a .glb
-    /// character, plus MOTION-STEM.bvh).
+    /// Where to write: a .glb, .usda or .bvh file, or a folder (then MOTION-STEM.glb and
+    /// MOTION-STEM.usda for a .glb character, plus MOTION-STEM.bvh).
     #[arg(short, long, value_name = "OUT")]
     out: PathBuf,
     /// The animation's name in the .glb (default: the motion's file stem).
@@ -53,6 +53,7 @@ pub fn run(args: RetargetArgs) -> anyhow::Result<()> {
                     "contacts": character.contacts(&moved),
                 }}),
             )?,
+            Some("usda") => character.usda(&moved, &name)?.into_bytes(),
             _ => character.bvh(&moved, &name)?.into_bytes(),
         };
         if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -79,8 +80,8 @@ pub fn run(args: RetargetArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The files `-o OUT` asks for: OUT itself when it names a .glb or .bvh, else files in the
-/// folder OUT.
+/// The files `-o OUT` asks for: OUT itself when it names a .glb, .usda or .bvh, else files in
+/// the folder OUT.
 fn outputs(out: &Path, stem: &str, rig: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let ext = out
         .extension()
@@ -90,20 +91,21 @@ fn outputs(out: &Path, stem: &str, rig: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
     match ext.as_deref() {
-        Some("glb") if !rig_glb => bail!(
-            "{}: a .glb output needs a .glb character (the mesh comes from it); {} is not one",
+        Some(e @ ("glb" | "usda")) if !rig_glb => bail!(
+            "{}: a .{e} output needs a .glb character (the mesh comes from it); {} is not one",
             out.display(),
             rig.display()
         ),
-        Some("glb" | "bvh") => Ok(vec![out.to_path_buf()]),
+        Some("glb" | "usda" | "bvh") => Ok(vec![out.to_path_buf()]),
         Some(other) if !out.is_dir() => bail!(
-            "{}: unknown output '.{other}' (expected a .glb or .bvh file, or a folder)",
+            "{}: unknown output '.{other}' (expected a .glb, .usda or .bvh file, or a folder)",
             out.display()
         ),
         _ => {
             let mut files = Vec::new();
             if rig_glb {
                 files.push(out.join(format!("{stem}.glb")));
+                files.push(out.join(format!("{stem}.usda")));
             }
             files.push(out.join(format!("{stem}.bvh")));
             Ok(files)

@@ -1,9 +1,10 @@
 //! A moved motion as a [`Skeleton`] and [`Clip`] on the rig's own joints, for the BVH writer:
 //! the rig's rest pose becomes the skeleton's (offsets are the rest positions' differences, in
 //! world axes, so every rest rotation is the identity) and each joint's local rotation is its
-//! parent's world delta undone from its own.
+//! parent's world delta undone from its own. A joint that moves against its parent (the hips
+//! under a still root joint) gets position channels.
 
-use glam::DQuat;
+use glam::{DQuat, DVec3};
 
 use super::transfer::Moved;
 use super::Rig;
@@ -54,6 +55,28 @@ pub fn skeleton_and_clip(rig: &Rig, moved: &Moved, name: &str) -> Result<(Skelet
         }
         root.push(moved.position[t * n + order[0]]);
     }
-    let clip = Clip::new(moved.fps, n, root, rotations)?;
+    let mut clip = Clip::new(moved.fps, n, root, rotations)?;
+    // A joint below the root that moves against its parent (the hips under a still root
+    // joint) keeps its path as an animated offset: six channels in the BVH.
+    let size = rig
+        .joints
+        .iter()
+        .map(|j| j.rest.length())
+        .fold(1e-9, f64::max);
+    for (k, &j) in order.iter().enumerate().skip(1) {
+        let Some(p) = rig.joints[j].parent else {
+            continue;
+        };
+        let track: Vec<DVec3> = (0..frames)
+            .map(|t| {
+                let (a, b) = (t * n + p, t * n + j);
+                moved.delta[a].inverse() * (moved.position[b] - moved.position[a])
+            })
+            .collect();
+        let offset = skeleton.joints()[k].offset;
+        if track.iter().any(|o| o.distance(offset) > 1e-9 * size) {
+            clip.set_animated_offset(JointId(k), track)?;
+        }
+    }
     Ok((skeleton, clip))
 }

@@ -142,6 +142,17 @@ impl Character {
         }
     }
 
+    /// The USDA text of `moved` on the character's skeleton and skinned meshes (UsdSkel).
+    pub fn usda(&self, moved: &Moved, name: &str) -> Result<String> {
+        match &self.body {
+            Body::Glb(g) => super::usd_write::write(g, moved, name, &self.path),
+            Body::Bvh(_) => Err(Error::invalid(
+                &self.path,
+                "a BVH character has no mesh to write USD of: give the character as a .glb",
+            )),
+        }
+    }
+
     /// Per paw joint (by name), the runs of frames `[first, last]` in which it is planted:
     /// contact curves for game engines and clean-up tools (written into the .glb animation's
     /// `extras.omg.contacts`).

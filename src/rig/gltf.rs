@@ -144,3 +144,70 @@ pub fn read_full(bytes: &[u8], path: &Path) -> Result<GltfRig> {
         bin: bin.to_vec(),
     })
 }
+
+impl GltfRig {
+    /// The values of accessor `index` as numbers, `count × width` (width 1 for SCALAR, 2–4 for
+    /// VEC2–VEC4, 16 for MAT4, column-major), normalised integers mapped to 0..1 as the glTF spec says; sparse accessors
+    /// are refused. `path` names the file in errors.
+    pub fn accessor(&self, index: usize, path: &Path) -> Result<(Vec<f64>, usize)> {
+        let bad = |m: String| Error::invalid(path, format!("accessor {index}: {m}"));
+        let acc = &self.json["accessors"][index];
+        if acc.is_null() {
+            return Err(bad("missing".into()));
+        }
+        if acc.get("sparse").is_some() {
+            return Err(bad("sparse accessors are not read".into()));
+        }
+        let width = match acc["type"].as_str() {
+            Some("SCALAR") => 1,
+            Some("VEC2") => 2,
+            Some("VEC3") => 3,
+            Some("VEC4") => 4,
+            Some("MAT4") => 16,
+            other => return Err(bad(format!("type {other:?} is not read"))),
+        };
+        let count = acc["count"].as_u64().unwrap_or(0) as usize;
+        let (size, kind) = match acc["componentType"].as_u64() {
+            Some(5121) => (1, 'B'),
+            Some(5123) => (2, 'H'),
+            Some(5125) => (4, 'I'),
+            Some(5126) => (4, 'f'),
+            other => return Err(bad(format!("component type {other:?} is not read"))),
+        };
+        let normalized = acc["normalized"].as_bool().unwrap_or(false);
+        let view =
+            &self.json["bufferViews"][acc["bufferView"].as_u64().unwrap_or(u64::MAX) as usize];
+        if view.is_null() {
+            return Err(bad("no buffer view".into()));
+        }
+        if view["buffer"].as_u64().unwrap_or(0) != 0 {
+            return Err(bad("data outside the GLB binary chunk".into()));
+        }
+        let start = view["byteOffset"].as_u64().unwrap_or(0) as usize
+            + acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+        let stride = view["byteStride"]
+            .as_u64()
+            .map_or(size * width, |s| s as usize);
+        let mut out = Vec::with_capacity(count * width);
+        for i in 0..count {
+            for k in 0..width {
+                let at = start + i * stride + k * size;
+                let b = self
+                    .bin
+                    .get(at..at + size)
+                    .ok_or_else(|| bad("reads past the binary chunk".into()))?;
+                let v = match kind {
+                    'B' => f64::from(b[0]) / if normalized { 255.0 } else { 1.0 },
+                    'H' => {
+                        f64::from(u16::from_le_bytes([b[0], b[1]]))
+                            / if normalized { 65535.0 } else { 1.0 }
+                    }
+                    'I' => f64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+                    _ => f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+                };
+                out.push(v);
+            }
+        }
+        Ok((out, width))
+    }
+}

@@ -12,6 +12,20 @@ use super::gltf::GltfRig;
 use super::transfer::Moved;
 use crate::error::{Error, Result};
 
+/// Joint `j`'s world-space change at frame `t` of `moved`: rest world → world now
+/// (`T(position) · R(delta) · T(−rest)`).
+pub fn moved_delta(rig: &GltfRig, moved: &Moved, t: usize, j: usize) -> DMat4 {
+    let k = t * moved.joints + j;
+    DMat4::from_translation(moved.position[k])
+        * DMat4::from_quat(moved.delta[k])
+        * DMat4::from_translation(-rig.rig.joints[j].rest)
+}
+
+/// Joint `j`'s world matrix at frame `t` of `moved` (its rest scale kept).
+pub fn moved_world(rig: &GltfRig, moved: &Moved, t: usize, j: usize) -> DMat4 {
+    moved_delta(rig, moved, t, j) * rig.rest_world[j]
+}
+
 /// The glTF binary of `rig`'s file with `moved` added as the animation `name` (made unique
 /// among the file's animations with a ` (2)`, ` (3)` … suffix); `extras` goes into the
 /// animation's `extras` unless null.
@@ -28,19 +42,13 @@ pub fn write(rig: &GltfRig, moved: &Moved, name: &str, extras: Value) -> Result<
     let mut rot = vec![DQuat::IDENTITY; frames * n];
     let mut tra = vec![DVec3::ZERO; frames * n];
     for t in 0..frames {
-        let delta = |j: usize| {
-            let d = moved.delta[t * n + j];
-            DMat4::from_translation(moved.position[t * n + j])
-                * DMat4::from_quat(d)
-                * DMat4::from_translation(-rig.rig.joints[j].rest)
-        };
         for j in 0..n {
-            let world = delta(j) * rig.rest_world[j];
             let parent = match rig.joint_ancestor[j] {
-                Some(a) => delta(a) * rig.parent_rest_world[j],
+                Some(a) => moved_delta(rig, moved, t, a) * rig.parent_rest_world[j],
                 None => rig.parent_rest_world[j],
             };
-            let (_, r, p) = (parent.inverse() * world).to_scale_rotation_translation();
+            let (_, r, p) =
+                (parent.inverse() * moved_world(rig, moved, t, j)).to_scale_rotation_translation();
             let r = r.normalize();
             // Keep consecutive keys in one hemisphere, so linear blending takes the short way.
             let prev = if t > 0 { rot[(t - 1) * n + j] } else { r };

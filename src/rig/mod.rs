@@ -9,8 +9,9 @@
 //!   [`chain`]'s arc-length sampling and leg IK.
 //! - [`character`]: a character file read and mapped, and a motion retargeted onto it.
 //! - [`fidelity`]: how closely the moved motion follows its source.
-//! - [`gltf_write`] and [`bvh`]: the moved motion written as an animation added to the user's
-//!   glTF binary, or as a BVH on the rig's skeleton.
+//! - [`gltf_write`], [`usd_write`] and [`bvh`]: the moved motion written as an animation added
+//!   to the user's glTF binary, as UsdSkel with the character's skinned meshes, or as a BVH on
+//!   the rig's skeleton.
 
 pub mod bvh;
 pub mod chain;
@@ -21,6 +22,7 @@ pub mod gltf_write;
 pub mod joint_map;
 pub mod map;
 pub mod transfer;
+pub mod usd_write;
 
 use glam::{DQuat, DVec3};
 

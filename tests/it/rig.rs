@@ -170,6 +170,22 @@ fn omg_motion_on_the_fox_follows_its_source() {
                  (the dog's left {dog_left:.2})"
             );
         }
+        // The BVH on the fox's skeleton poses every joint where the transfer put it.
+        let (bsk, bclip) = omg::rig::bvh::skeleton_and_clip(fox.rig(), &moved, "fox").unwrap();
+        let fk = omg::motion::fk::positions(&bsk, &bclip);
+        let n = moved.joints;
+        for (k, j) in bsk.joints().iter().enumerate() {
+            let r = fox
+                .rig()
+                .joints
+                .iter()
+                .position(|x| x.name == j.name)
+                .unwrap();
+            for t in 0..moved.frames() {
+                let gap = fk[t * n + k].distance(moved.position[t * n + r]);
+                assert!(gap < 1e-6 * hr, "{prompt}: {} off by {gap} at {t}", j.name);
+            }
+        }
         let a = fox.glb(&moved, prompt, serde_json::Value::Null).unwrap();
         let (again, _) = fox.retarget(&sk, &clip, path).unwrap();
         assert_eq!(a, fox.glb(&again, prompt, serde_json::Value::Null).unwrap());

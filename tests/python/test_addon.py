@@ -401,3 +401,54 @@ def test_generate_in_place(addon, scene, omg_cli, tmp_path, record):
         travel[in_place] = float(np.linalg.norm(pos[-1, 0, :2] - pos[0, 0, :2]))    # root, ground plane
     record("addon", "root travel (2 s walk)", f"{travel[False]:.3f} m, in place {travel[True]:.4f} m")
     assert travel[False] > 0.3 and travel[True] < 0.05, f"root travel in the ground plane: {travel}"
+
+
+def test_generate_onto_the_users_armature(addon, scene, omg_cli, data_dir, tmp_path, record):
+    """Target Rig = Armature: the fox imported from its .glb gets the motion as a new action on
+    its own armature (no new object), its mesh follows, and every bone's head is where omg's
+    output puts it (the result imported separately and compared frame by frame)."""
+    fox = data_dir / "assets" / "fox" / "Fox.glb"
+    assert bpy.ops.import_scene.gltf(filepath=str(fox)) == {'FINISHED'}
+    arm = next(o for o in scene.objects if o.type == 'ARMATURE')
+    mesh = next(o for o in scene.objects if o.type == 'MESH' and any(m.type == 'ARMATURE' for m in o.modifiers))
+    objects = {o.name for o in scene.objects}
+    _, last, _, dt = generate(addon, prompt="a dog walks forward", species="dog", seconds=2.0, fps=30.0,
+                              output_dir=str(tmp_path), target='ARMATURE', target_armature=arm.name)
+    assert {o.name for o in scene.objects} == objects, "the result was imported as new objects"
+    assert last["armatures"] == [arm.name]
+    action = arm.animation_data.action
+    assert action.name.startswith("dog: a dog walks forward"), action.name
+    start, end = (round(x) for x in action.frame_range)
+    assert end - start + 1 == 60 and (scene.frame_start, scene.frame_end) == (start, end)
+
+    def verts(f):
+        scene.frame_set(f)
+        ev = mesh.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        return np.array([tuple(ev.matrix_world @ v.co) for v in ev.data.vertices])
+
+    assert np.abs(verts(start) - verts(end)).max() > 1.0, "the fox's mesh does not move"
+    # omg's own output, imported on its own, as the reference.
+    manifest = next(Path(tmp_path).rglob("manifest.json"))
+    glb = next(manifest.parent.rglob("*.glb"))
+    frames = [start, (start + end) // 2, end]
+    ours = {pb.name: heads(scene, arm, frames)[:, k] for k, pb in enumerate(arm.pose.bones)}
+    before = {o.as_pointer() for o in scene.objects}
+    assert bpy.ops.import_scene.gltf(filepath=str(glb)) == {'FINISHED'}
+    ref = next(o for o in scene.objects if o.type == 'ARMATURE' and o.as_pointer() not in before)
+    ref_action = next(a for a in bpy.data.actions if a.name.startswith("a dog walks forward"))
+    ref.animation_data.action = ref_action
+    if hasattr(ref.animation_data, "action_slot") and ref_action.slots:
+        ref.animation_data.action_slot = ref_action.slots[0]
+    theirs = {pb.name: heads(scene, ref, frames)[:, k] for k, pb in enumerate(ref.pose.bones)}
+    worst = max(float(np.abs(ours[n] - theirs[n]).max()) for n in ours if n in theirs)
+    record("fox armature", "target rig", f"{dt:.1f} s, bone heads within {worst:.2e} of omg's output")
+    assert worst < 1e-3, f"the armature's bones are up to {worst} from omg's output"
+
+
+def test_generate_onto_an_armature_without_mesh(addon, scene, omg_cli, tmp_path):
+    """An armature that deforms no mesh is refused with a message, before omg runs."""
+    bpy.ops.object.armature_add()
+    arm = bpy.context.active_object
+    _, last, err, _ = generate(addon, expect_ok=False, prompt="a dog walks", species="dog",
+                               output_dir=str(tmp_path), target='ARMATURE', target_armature=arm.name)
+    assert err and "deforms no mesh" in err, err

@@ -1,7 +1,9 @@
 """`omg retarget` onto the real fox (issue 19): the output .glb checked by the Khronos glTF
 validator and imported by Blender 5.0.1's own importer (PyPI bpy): the user's mesh, material and
 animations are there, the new animation skins the mesh, lasts seconds × fps, and the fox's paws
-stand on the floor while the source's are planted."""
+stand on the floor while the source's are planted. The .usda is checked by usd-core (validation,
+skeleton topology, a valid skinning query whose skinned points move and match the .glb's joints)
+and by Blender's USD importer (the skinned mesh, its vertex count, its animation)."""
 from __future__ import annotations
 
 import json
@@ -13,6 +15,7 @@ import pytest
 import common
 
 import bpy  # noqa: E402  (a missing bpy is an error, not a skip)
+from pxr import Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
 PROMPT = "a dog waves its right front paw"
 STEM = "a-dog-waves-its-right-front-paw-s0"
@@ -33,6 +36,11 @@ def retargeted(omg, data_dir, tmp_path_factory):
     return out / "fox" / f"{STEM}.glb", fox
 
 
+def fox_vertices(fox) -> int:
+    g = common.Glb(fox)
+    return g.json["accessors"][g.json["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]["count"]
+
+
 def test_validator_finds_nothing(retargeted):
     glb, _ = retargeted
     node = shutil.which("node")
@@ -44,10 +52,9 @@ def test_validator_finds_nothing(retargeted):
 
 def test_blender_plays_it_on_the_fox(retargeted):
     glb, fox = retargeted
-    original = common.Glb(fox)
     ours = common.Glb(glb)
     extras = ours.json["animations"][-1]["extras"]["omg"]
-    vertices = original.json["accessors"][original.json["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]["count"]
+    vertices = fox_vertices(fox)
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -95,3 +102,77 @@ def test_blender_plays_it_on_the_fox(retargeted):
                 assert abs(h) <= FLOOR_TOL, f"{name} at frame {f}: {h:.4f} over its rest height"
                 checked += 1
     assert checked >= 4, extras["contacts"]
+
+
+def test_usd_is_valid_and_skins_the_fox(retargeted, omg, tmp_path):
+    glb, fox = retargeted
+    usda = glb.with_suffix(".usda")
+    stage = Usd.Stage.Open(str(usda))
+    ctx = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    errors = [e for e in ctx.Validate(stage) if e.GetType() == UsdValidation.ValidationErrorType.Error]
+    assert not errors, [e.GetMessage() for e in errors][:10]
+    root = UsdSkel.Root(stage.GetDefaultPrim())
+    assert root, "the default prim is not a SkelRoot"
+    cache = UsdSkel.Cache()
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath(root.GetPath().AppendChild("Skel")))
+    sq = cache.GetSkelQuery(skel)
+    ok, why = sq.GetTopology().Validate()
+    assert ok, why
+    assert len(sq.GetJointOrder()) == 24
+    meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    assert len(meshes) == 1
+    mesh = UsdGeom.Mesh(meshes[0])
+    points = mesh.GetPointsAttr().Get()
+    assert len(points) == fox_vertices(fox)
+    q = cache.GetSkinningQuery(meshes[0])
+    assert q and q.HasJointInfluences() and q.GetNumInfluencesPerComponent() == 4
+
+    def skinned(time):
+        xf = sq.ComputeSkinningTransforms(time)
+        pts = mesh.GetPointsAttr().Get(time)
+        assert q.ComputeSkinnedPoints(xf, pts, time)
+        return np.array(pts)
+
+    frames = round(SECONDS * FPS)
+    first, middle = skinned(1), skinned(frames // 2)
+    assert np.abs(first - middle).max() > 1.0, "the skinned mesh does not move"
+    # The USD joints' world positions equal the BVH's on the same rig, frame by frame (omg's own
+    # reader of the BVH, `omg inspect --positions`; the hips under the still root joint move).
+    ref = tmp_path / "positions.json"
+    p = common.run([str(omg), "inspect", str(glb.with_suffix(".bvh")), "--keep-translations",
+                    "--positions", str(ref)])
+    assert p.returncode == 0, p.stderr
+    d = json.loads(ref.read_text())
+    by_name = {name: k for k, name in enumerate(d["joints"])}
+    order = [str(t).rsplit("/", 1)[-1] for t in sq.GetJointOrder()]
+    worst = 0.0
+    for f in range(0, frames, 17):
+        world = sq.ComputeJointWorldTransforms(UsdGeom.XformCache(f + 1))
+        got = np.array([[m[3][0], m[3][1], m[3][2]] for m in world])
+        want = np.array([d["positions"][f][by_name[n]] for n in order])
+        worst = max(worst, float(np.abs(got - want).max()))
+    assert worst < 1e-3, f"USD and BVH joints differ by {worst} units"
+
+
+def test_blender_imports_the_usd_on_the_fox(retargeted):
+    glb, fox = retargeted
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    res = bpy.ops.wm.usd_import(filepath=str(glb.with_suffix(".usda")), import_skeletons=True,
+                                set_frame_range=True)
+    assert res == {"FINISHED"}
+    scene = bpy.context.scene
+    meshes = [o for o in scene.objects if o.type == "MESH"]
+    assert len(meshes) == 1 and len(meshes[0].data.vertices) == fox_vertices(fox)
+    assert any(m.type == "ARMATURE" for m in meshes[0].modifiers), "the mesh is not skinned"
+    arm = next(o for o in scene.objects if o.type == "ARMATURE")
+    assert arm.animation_data and arm.animation_data.action
+    start, end = arm.animation_data.action.frame_range
+    assert end - start == pytest.approx(round(SECONDS * FPS) - 1), (start, end)
+
+    def verts(frame):
+        scene.frame_set(frame)
+        ev = meshes[0].evaluated_get(bpy.context.evaluated_depsgraph_get())
+        return np.array([tuple(ev.matrix_world @ v.co) for v in ev.data.vertices])
+
+    assert np.abs(verts(int(start)) - verts(int(start + end) // 2)).max() > 1.0
