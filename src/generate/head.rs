@@ -15,12 +15,13 @@ use crate::motion::repose::body_right;
 use crate::motion::{Clip, Skeleton};
 
 /// Drop (÷ the source's standing height) below its upright level that is ignored: a walk's
-/// bob, a tired slouch.
-pub const THRESHOLD: f64 = 0.1;
+/// bob (2–3 %). The Bandai bows drop a person's head 6–11 %, so this must stay under that
+/// (`reports/experiments.md` row 24).
+pub const THRESHOLD: f64 = 0.04;
 
 /// Head drop per unit of source drop beyond [`THRESHOLD`], as a fraction of the animal's
 /// head height at rest.
-pub const GAIN: f64 = 1.2;
+pub const GAIN: f64 = 3.0;
 
 /// Largest drop, as a fraction of that head height (a grazing head near the ground).
 pub const MAX_DROP: f64 = 0.5;
@@ -159,7 +160,8 @@ mod tests {
             .collect();
         let d = drops(&src, 0.5);
         assert_eq!(d[0], 0.0);
-        assert!((d[20] - GAIN * 0.3 * 0.5).abs() < 1e-6, "{}", d[20]);
+        let want = (GAIN * (0.4 - THRESHOLD)).min(MAX_DROP) * 0.5;
+        assert!((d[20] - want).abs() < 1e-6, "{} (want {want})", d[20]);
         for name in ["dog", "horse", "goat"] {
             let skeleton = species::find(name).unwrap().skeleton().unwrap();
             let root = skeleton.joints()[0].offset;

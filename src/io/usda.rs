@@ -34,7 +34,8 @@ pub fn prim_name(name: &str) -> String {
     clean
 }
 
-fn num32(out: &mut String, v: f64) {
+/// Appends `v` as a 32-bit float (0 below 1e-9 in magnitude).
+pub(crate) fn num32(out: &mut String, v: f64) {
     let v = v as f32;
     if v.abs() < 1e-9 {
         out.push('0');
@@ -61,7 +62,8 @@ fn vec3_32(out: &mut String, v: DVec3) {
     out.push(')');
 }
 
-fn matrix(out: &mut String, m: DMat4) {
+/// Appends `m` as a USD `matrix4d` (row-vector convention).
+pub(crate) fn matrix(out: &mut String, m: DMat4) {
     // USD matrices are row-vector: row r of the text = column r of glam's column-vector matrix.
     out.push('(');
     for (r, col) in m.to_cols_array_2d().iter().enumerate() {

@@ -18,16 +18,7 @@ use super::gltf::GltfRig;
 use super::gltf_write::moved_world;
 use super::transfer::Moved;
 use crate::error::{Error, Result};
-use crate::io::usda::prim_name;
-
-fn num(out: &mut String, v: f64) {
-    let v32 = v as f32;
-    if v32.abs() < 1e-9 {
-        out.push('0');
-    } else {
-        write!(out, "{v32}").expect("string");
-    }
-}
+use crate::io::usda::{matrix, num32 as num, prim_name};
 
 fn tuple(out: &mut String, vs: &[f64]) {
     out.push('(');
@@ -36,28 +27,6 @@ fn tuple(out: &mut String, vs: &[f64]) {
             out.push_str(", ");
         }
         num(out, *v);
-    }
-    out.push(')');
-}
-
-fn matrix(out: &mut String, m: DMat4) {
-    out.push('(');
-    for (r, col) in m.to_cols_array_2d().iter().enumerate() {
-        if r > 0 {
-            out.push_str(", ");
-        }
-        out.push('(');
-        for (c, v) in col.iter().enumerate() {
-            if c > 0 {
-                out.push_str(", ");
-            }
-            if v.abs() < 1e-12 {
-                out.push('0');
-            } else {
-                write!(out, "{v}").expect("string");
-            }
-        }
-        out.push(')');
     }
     out.push(')');
 }
