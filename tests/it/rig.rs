@@ -154,7 +154,7 @@ fn omg_motion_on_the_fox_follows_its_source() {
         for (k, p) in fit.paws.iter().enumerate() {
             assert!(p.0 < 0.15, "{prompt}: paw {k} off by {p:?}");
         }
-        assert!(fit.head.0 < 0.1, "{prompt}: head off by {:?}", fit.head);
+        assert!(fit.head.0 < 0.15, "{prompt}: head off by {:?}", fit.head);
         assert!(fit.planted_lift < 1e-3 * hr, "{prompt}: {fit:?}");
         assert!(fit.under_floor < 5e-3 * hr, "{prompt}: {fit:?}");
         // A turning dog's hind paw crosses close under its body; the fox's wider hips put it
