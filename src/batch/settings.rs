@@ -277,10 +277,10 @@ fn rig(
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
-    if ext != "glb" && ext != "bvh" {
+    if !matches!(ext.as_str(), "glb" | "gltf" | "bvh") {
         return Err(fail(
             r.at,
-            format!("{what}: expected a .glb (skinned character) or .bvh file"),
+            format!("{what}: expected a .glb or .gltf (skinned character) or .bvh file"),
         ));
     }
     if !r.value.is_file() {
@@ -291,7 +291,7 @@ fn rig(
         return Err(fail(m.at, format!("{what}: no such file")));
     }
     if !given {
-        s.formats = if ext == "glb" {
+        s.formats = if ext != "bvh" {
             vec![Format::Bvh, Format::Glb, Format::Usda]
         } else {
             vec![Format::Bvh]

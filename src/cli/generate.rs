@@ -60,7 +60,7 @@ pub struct GenerateArgs {
     /// (`Hips = "pelvis"`), for rigs with other names.
     #[arg(long, value_name = "FILE", requires = "human_motion")]
     joint_map: Option<PathBuf>,
-    /// Animate this character instead of the species' own skeleton: a .glb with a skinned
+    /// Animate this character instead of the species' own skeleton: a .glb or .gltf with a skinned
     /// mesh (written back with the animation added) or a .bvh skeleton (see `omg retarget`).
     #[arg(long, value_name = "CHARACTER")]
     rig: Option<PathBuf>,

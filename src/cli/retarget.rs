@@ -14,8 +14,8 @@ use omg::rig::character::Character;
 pub struct RetargetArgs {
     /// The motion: a .bvh, .glb or omg .usda of a quadruped (omg's outputs, a capture).
     motion: PathBuf,
-    /// The character to animate: a .glb with a skinned mesh (the output is that file with the
-    /// animation added) or a .bvh skeleton.
+    /// The character to animate: a .glb or .gltf with a skinned mesh (the output is that file,
+    /// as a .glb, with the animation added) or a .bvh skeleton.
     #[arg(long, value_name = "CHARACTER")]
     rig: PathBuf,
     /// Where to write: a .glb, .usda or .bvh file, or a folder (then MOTION-STEM.glb and
@@ -89,7 +89,7 @@ fn outputs(out: &Path, stem: &str, rig: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .map(str::to_ascii_lowercase);
     let rig_glb = rig
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"));
     match ext.as_deref() {
         Some(e @ ("glb" | "usda")) if !rig_glb => bail!(
             "{}: a .{e} output needs a .glb character (the mesh comes from it); {} is not one",

@@ -17,7 +17,8 @@ use crate::motion::{fk, Clip, Skeleton};
 /// What a character file holds.
 #[derive(Clone, Debug)]
 pub enum Body {
-    /// A glTF binary: the skin's rig and the file, written back with the animation added.
+    /// A glTF binary (or a `.gltf` packed into one): the skin's rig and the file, written back
+    /// with the animation added.
     Glb(Box<GltfRig>),
     /// A BVH: its skeleton in the first frame (no mesh).
     Bvh(Rig),
@@ -35,7 +36,7 @@ pub struct Character {
 }
 
 impl Character {
-    /// Reads and maps the character in `path` (`.glb` or `.bvh`).
+    /// Reads and maps the character in `path` (`.glb`, `.gltf` or `.bvh`).
     pub fn load(path: &Path) -> Result<Character> {
         Character::load_with(path, None)
     }
@@ -52,6 +53,10 @@ impl Character {
                 let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
                 Body::Glb(Box::new(super::gltf::read_full(&bytes, path)?))
             }
+            "gltf" => {
+                let bytes = super::gltf_pack::pack(path)?;
+                Body::Glb(Box::new(super::gltf::read_full(&bytes, path)?))
+            }
             "bvh" => {
                 // A BVH's offsets need not be a standing pose; its first frame is the one to map.
                 let file = crate::io::bvh::read(path, crate::io::bvh::ReadOptions::default())?;
@@ -63,8 +68,8 @@ impl Character {
                 return Err(Error::invalid(
                     path,
                     format!(
-                        "a character is read from a .glb or .bvh file, not '.{ext}' (USD and \
-                         .gltf characters are not read yet: export a .glb)"
+                        "a character is read from a .glb, .gltf or .bvh file, not '.{ext}' (USD \
+                         characters are not read yet: export a .glb)"
                     ),
                 ))
             }

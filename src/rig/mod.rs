@@ -2,7 +2,8 @@
 //! from its joints to the body parts omg animates ([`map`]): root, spine, neck, head, tail and
 //! four legs, found from names in the common conventions and from the topology and rest pose.
 //!
-//! - [`gltf`]: a rig from a glTF binary's first skin (rest pose from the nodes' transforms).
+//! - [`gltf`]: a rig from a glTF binary's first skin (rest pose from the nodes' transforms);
+//!   [`gltf_pack`] packs a `.gltf` with its buffers and images into one.
 //! - [`map`]: the automatic joint map and its report (`omg rig inspect`); [`joint_map`]: a
 //!   user's TOML map that overrides it part by part.
 //! - [`transfer`]: a motion moved onto a rig (world rotations and positions per frame), with
@@ -18,6 +19,7 @@ pub mod chain;
 pub mod character;
 pub mod fidelity;
 pub mod gltf;
+pub mod gltf_pack;
 pub mod gltf_write;
 pub mod joint_map;
 pub mod map;

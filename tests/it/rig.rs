@@ -227,6 +227,50 @@ fn omg_motion_on_the_fox_follows_its_source() {
         assert_eq!(json[key], original[key], "{key} changed");
     }
     assert!(out.join("a-dog-walks-forward-s0.bvh").is_file());
+
+    // The same fox as a .gltf with its buffer and texture in files beside it moves the same.
+    let gltf = dir.path().join("gltf").join("Fox.gltf");
+    split_glb(
+        &std::fs::read(data.join("assets/fox/Fox.glb")).unwrap(),
+        &gltf,
+    );
+    let split = Character::load(&gltf).unwrap();
+    assert_eq!(split.map, fox.map);
+    let (sk, clip) = omg::io::read_motion(&motions[0]).unwrap();
+    let (a, _) = fox.retarget(&sk, &clip, &motions[0]).unwrap();
+    let (b, _) = split.retarget(&sk, &clip, &motions[0]).unwrap();
+    assert_eq!(a, b);
+    let packed = glb_json(&split.glb(&b, "walk", serde_json::Value::Null).unwrap());
+    assert_eq!(packed["images"][0]["mimeType"], "image/png");
+    assert!(packed["images"][0].get("uri").is_none());
+}
+
+/// Writes `glb` as a .gltf at `path`: its binary chunk as `<stem>.bin`, its first image as
+/// `<stem> texture.png` (a name that needs percent-escaping in the uri).
+fn split_glb(glb: &[u8], path: &Path) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    let mut json = glb_json(glb);
+    let len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    let bin = &glb[20 + len + 8..];
+    let stem = path.file_stem().unwrap().to_str().unwrap();
+    std::fs::write(path.with_file_name(format!("{stem}.bin")), bin).unwrap();
+    json["buffers"][0]["uri"] = format!("{stem}.bin").into();
+    let view = json["images"][0]["bufferView"].as_u64().unwrap() as usize;
+    let v = &json["bufferViews"][view];
+    let (at, n) = (
+        v["byteOffset"].as_u64().unwrap_or(0) as usize,
+        v["byteLength"].as_u64().unwrap() as usize,
+    );
+    std::fs::write(
+        path.with_file_name(format!("{stem} texture.png")),
+        &bin[at..at + n],
+    )
+    .unwrap();
+    let img = json["images"][0].as_object_mut().unwrap();
+    img.remove("bufferView");
+    img.remove("mimeType");
+    img.insert("uri".into(), format!("{stem}%20texture.png").into());
+    std::fs::write(path, serde_json::to_vec_pretty(&json).unwrap()).unwrap();
 }
 
 /// The JSON chunk of a GLB.
@@ -402,6 +446,28 @@ fn bad_rigs_and_joint_maps_are_refused_by_name() {
     assert_eq!(r.status.code(), Some(2), "{}", text(&r));
     assert!(
         text(&r).contains("bare.glb") && text(&r).contains("no skin"),
+        "{}",
+        text(&r)
+    );
+    // Two roots: a joint outside the hierarchy added to the skin.
+    let two = dir.path().join("two-roots.glb");
+    let mut json = glb_json(&glb);
+    json["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(serde_json::json!({"name": "stray"}));
+    let stray = json["nodes"].as_array().unwrap().len() - 1;
+    json["skins"][0]["joints"]
+        .as_array_mut()
+        .unwrap()
+        .push(stray.into());
+    std::fs::write(&two, with_json(&glb, &json)).unwrap();
+    let r = run(&two, &[]);
+    assert_eq!(r.status.code(), Some(2), "{}", text(&r));
+    assert!(
+        text(&r).contains("two-roots.glb")
+            && text(&r).contains("2 root joints")
+            && text(&r).contains("stray"),
         "{}",
         text(&r)
     );
