@@ -179,14 +179,20 @@ pub fn write(skeleton: &Skeleton, clip: &Clip, options: &ExportOptions) -> Resul
     bin.root.buffers[0].byte_length = USize64::from(bin.bytes.len());
     let json_bytes = json::serialize::to_vec(&bin.root)
         .map_err(|e| Error::Argument(format!("cannot serialise glTF: {e}")))?;
+    container(json_bytes, bin.bytes)
+}
+
+/// A GLB container of the glTF JSON `json` and the binary chunk `bin` (both padded to 4 bytes,
+/// the header's length filled in).
+pub fn container(json: Vec<u8>, bin: Vec<u8>) -> Result<Vec<u8>> {
     let glb = gltf::binary::Glb {
         header: gltf::binary::Header {
             magic: *b"glTF",
             version: 2,
             length: 0, // computed by to_vec
         },
-        json: Cow::Owned(json_bytes),
-        bin: Some(Cow::Owned(bin.bytes)),
+        json: Cow::Owned(json),
+        bin: Some(Cow::Owned(bin)),
     };
     glb.to_vec()
         .map_err(|e| Error::Argument(format!("cannot write glb: {e:?}")))

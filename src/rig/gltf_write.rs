@@ -177,20 +177,6 @@ pub fn write(rig: &GltfRig, moved: &Moved, name: &str, extras: Value) -> Result<
     if let Some(b0) = buffers.get_mut(0) {
         b0["byteLength"] = json!(bin.len());
     }
-    let mut text = serde_json::to_vec(&gltf).map_err(|e| Error::Clip(e.to_string()))?;
-    while text.len() % 4 != 0 {
-        text.push(b' ');
-    }
-    let total = 12 + 8 + text.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(text.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&text);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    Ok(out)
+    let text = serde_json::to_vec(&gltf).map_err(|e| Error::Clip(e.to_string()))?;
+    crate::io::glb::container(text, bin)
 }
