@@ -277,10 +277,13 @@ fn rig(
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
-    if !matches!(ext.as_str(), "glb" | "gltf" | "bvh") {
+    let usd = matches!(ext.as_str(), "usda" | "usd" | "usdc");
+    if !usd && !matches!(ext.as_str(), "glb" | "gltf" | "bvh") {
         return Err(fail(
             r.at,
-            format!("{what}: expected a .glb or .gltf (skinned character) or .bvh file"),
+            format!(
+                "{what}: expected a skinned character (.glb, .gltf, .usda, .usd, .usdc) or a .bvh"
+            ),
         ));
     }
     if !r.value.is_file() {
@@ -291,11 +294,17 @@ fn rig(
         return Err(fail(m.at, format!("{what}: no such file")));
     }
     if !given {
-        s.formats = if ext != "bvh" {
-            vec![Format::Bvh, Format::Glb, Format::Usda]
-        } else {
-            vec![Format::Bvh]
+        s.formats = match ext.as_str() {
+            "bvh" => vec![Format::Bvh],
+            _ if usd => vec![Format::Bvh, Format::Usda],
+            _ => vec![Format::Bvh, Format::Glb, Format::Usda],
         };
+    }
+    if usd && s.formats.contains(&Format::Glb) {
+        return Err(fail(
+            r.at,
+            format!("{what}: a USD character is written as USD and BVH; ask for usda and bvh"),
+        ));
     }
     if ext == "bvh" && s.formats.iter().any(|&f| f != Format::Bvh) {
         return Err(fail(

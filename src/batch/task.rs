@@ -123,7 +123,9 @@ pub(super) fn run(
                         "seed": t.seed, "version": VERSION, "contacts": ch.contacts(m)}}),
                 )?,
                 io::Format::Bvh => ch.bvh(m, &options.name)?.into_bytes(),
-                io::Format::Usda => ch.usda(m, &options.name)?.into_bytes(),
+                io::Format::Usda => ch
+                    .usda(m, &options.name, &out.join(file_path(t, format)))?
+                    .into_bytes(),
             },
             _ => io::encode(format, &g.skeleton, &g.clip, &options)?,
         };

@@ -60,8 +60,9 @@ pub struct GenerateArgs {
     /// (`Hips = "pelvis"`), for rigs with other names.
     #[arg(long, value_name = "FILE", requires = "human_motion")]
     joint_map: Option<PathBuf>,
-    /// Animate this character instead of the species' own skeleton: a .glb or .gltf with a skinned
-    /// mesh (written back with the animation added) or a .bvh skeleton (see `omg retarget`).
+    /// Animate this character instead of the species' own skeleton: a .glb or .gltf with a
+    /// skinned mesh (written back with the animation added), a USD character (.usda, .usd,
+    /// .usdc: a layer over it) or a .bvh skeleton (see `omg retarget`).
     #[arg(long, value_name = "CHARACTER")]
     rig: Option<PathBuf>,
     /// A TOML file naming the --rig character's joints for body parts (see `omg retarget`).

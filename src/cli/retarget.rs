@@ -15,7 +15,8 @@ pub struct RetargetArgs {
     /// The motion: a .bvh, .glb or omg .usda of a quadruped (omg's outputs, a capture).
     motion: PathBuf,
     /// The character to animate: a .glb or .gltf with a skinned mesh (the output is that file,
-    /// as a .glb, with the animation added) or a .bvh skeleton.
+    /// as a .glb, with the animation added), a USD character (.usda, or .usd/.usdc through
+    /// usdcat; the output .usda is a layer over it) or a .bvh skeleton.
     #[arg(long, value_name = "CHARACTER")]
     rig: PathBuf,
     /// Where to write: a .glb, .usda or .bvh file, or a folder (then MOTION-STEM.glb and
@@ -53,7 +54,7 @@ pub fn run(args: RetargetArgs) -> anyhow::Result<()> {
                     "contacts": character.contacts(&moved),
                 }}),
             )?,
-            Some("usda") => character.usda(&moved, &name)?.into_bytes(),
+            Some("usda") => character.usda(&moved, &name, out)?.into_bytes(),
             _ => character.bvh(&moved, &name)?.into_bytes(),
         };
         if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -87,12 +88,20 @@ fn outputs(out: &Path, stem: &str, rig: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    let rig_glb = rig
+    let kind = rig
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"));
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let gltf = matches!(kind.as_str(), "glb" | "gltf");
+    let usd = gltf || matches!(kind.as_str(), "usda" | "usd" | "usdc");
     match ext.as_deref() {
-        Some(e @ ("glb" | "usda")) if !rig_glb => bail!(
-            "{}: a .{e} output needs a .glb character (the mesh comes from it); {} is not one",
+        Some("glb") if !gltf => bail!(
+            "{}: a .glb output needs a .glb or .gltf character (the mesh comes from it); {} is not one",
+            out.display(),
+            rig.display()
+        ),
+        Some("usda") if !usd => bail!(
+            "{}: a .usda output needs a glTF or USD character (the mesh comes from it); {} is not one",
             out.display(),
             rig.display()
         ),
@@ -103,8 +112,10 @@ fn outputs(out: &Path, stem: &str, rig: &Path) -> anyhow::Result<Vec<PathBuf>> {
         ),
         _ => {
             let mut files = Vec::new();
-            if rig_glb {
+            if gltf {
                 files.push(out.join(format!("{stem}.glb")));
+            }
+            if usd {
                 files.push(out.join(format!("{stem}.usda")));
             }
             files.push(out.join(format!("{stem}.bvh")));

@@ -19,7 +19,8 @@ enum RigCommand {
     /// Print the body parts found on a rig (hips, spine, neck, head, tail, four legs), how each
     /// leg's side was told, and the joints left unmapped with why.
     Inspect {
-        /// The character: a glTF binary (.glb, its first skin, in its rest pose) or a BVH file (its
+        /// The character: glTF (.glb or .gltf: its first skin in its rest pose), USD (.usda, or
+        /// .usd/.usdc through usdcat: its first Skeleton's rest transforms) or a BVH file (its
         /// skeleton in its first frame).
         character: PathBuf,
         /// Print the map as JSON (joint names) instead.

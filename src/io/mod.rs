@@ -116,8 +116,9 @@ pub fn encode(
     })
 }
 
-/// The skeleton and clip of a motion file, by its extension: a BVH, a glTF binary or omg's
-/// `.usda` (binary USD is refused with a message).
+/// The skeleton and clip of a motion file, by its extension: a BVH (moving offsets of non-root
+/// joints kept as animated offsets, as a retargeted character's hips have), a glTF binary or
+/// omg's `.usda` (binary USD is refused with a message).
 pub fn read_motion(path: &Path) -> Result<(Skeleton, Clip)> {
     let ext = path
         .extension()
@@ -136,7 +137,12 @@ pub fn read_motion(path: &Path) -> Result<(Skeleton, Clip)> {
             path,
             "binary USD is not read (expected omg's .usda, a .bvh or a .glb)",
         )),
-        _ => Ok(bvh::read(path, bvh::ReadOptions::default()).map(|f| (f.skeleton, f.clip))?),
+        _ => {
+            let options = bvh::ReadOptions {
+                keep_translations: true,
+            };
+            Ok(bvh::read(path, options).map(|f| (f.skeleton, f.clip))?)
+        }
     }
 }
 

@@ -14,6 +14,28 @@ use super::Rig;
 use crate::error::{Error, Result};
 use crate::motion::{fk, Clip, Skeleton};
 
+/// `target` as a path from the folder of `from` (a file), `/`-separated; absolute when the two
+/// share no root.
+fn relative(target: &Path, from: &Path) -> String {
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let (t, f) = (abs(target), abs(from.parent().unwrap_or(Path::new("."))));
+    let (tc, fc): (Vec<_>, Vec<_>) = (t.components().collect(), f.components().collect());
+    let common = tc.iter().zip(&fc).take_while(|(a, b)| a == b).count();
+    if common == 0 {
+        return t.display().to_string();
+    }
+    let mut parts: Vec<String> = vec!["..".into(); fc.len() - common];
+    parts.extend(
+        tc[common..]
+            .iter()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned()),
+    );
+    if parts.first().is_none_or(|p| p != "..") {
+        parts.insert(0, ".".into());
+    }
+    parts.join("/")
+}
+
 /// What a character file holds.
 #[derive(Clone, Debug)]
 pub enum Body {
@@ -22,6 +44,8 @@ pub enum Body {
     Glb(Box<GltfRig>),
     /// A BVH: its skeleton in the first frame (no mesh).
     Bvh(Rig),
+    /// A USD character: its skeleton; the output is a layer over the user's file.
+    Usd(Box<super::usd_rig::UsdRig>),
 }
 
 /// A character: its file, its rig and the joint map.
@@ -57,6 +81,7 @@ impl Character {
                 let bytes = super::gltf_pack::pack(path)?;
                 Body::Glb(Box::new(super::gltf::read_full(&bytes, path)?))
             }
+            "usda" | "usd" | "usdc" => Body::Usd(Box::new(super::usd_rig::read(path)?)),
             "bvh" => {
                 // A BVH's offsets need not be a standing pose; its first frame is the one to map.
                 let file = crate::io::bvh::read(path, crate::io::bvh::ReadOptions::default())?;
@@ -68,8 +93,8 @@ impl Character {
                 return Err(Error::invalid(
                     path,
                     format!(
-                        "a character is read from a .glb, .gltf or .bvh file, not '.{ext}' (USD \
-                         characters are not read yet: export a .glb)"
+                        "a character is read from a .glb, .gltf, .usda, .usd, .usdc or .bvh file, \
+                         not '.{ext}'"
                     ),
                 ))
             }
@@ -77,6 +102,7 @@ impl Character {
         let rig = match &body {
             Body::Glb(g) => &g.rig,
             Body::Bvh(r) => r,
+            Body::Usd(u) => &u.rig,
         };
         let map = match joint_map {
             Some(file) => super::joint_map::apply(rig, path, file)?,
@@ -94,6 +120,7 @@ impl Character {
         match &self.body {
             Body::Glb(g) => &g.rig,
             Body::Bvh(r) => r,
+            Body::Usd(u) => &u.rig,
         }
     }
 
@@ -140,17 +167,19 @@ impl Character {
     pub fn glb(&self, moved: &Moved, name: &str, extras: Value) -> Result<Vec<u8>> {
         match &self.body {
             Body::Glb(g) => super::gltf_write::write(g, moved, name, extras),
-            Body::Bvh(_) => Err(Error::invalid(
+            Body::Bvh(_) | Body::Usd(_) => Err(Error::invalid(
                 &self.path,
-                "a BVH character has no mesh to write a .glb of: give the character as a .glb",
+                "a .glb is written for a glTF character only (this one is not: ask for usda or bvh)",
             )),
         }
     }
 
-    /// The USDA text of `moved` on the character's skeleton and skinned meshes (UsdSkel).
-    pub fn usda(&self, moved: &Moved, name: &str) -> Result<String> {
+    /// The USDA text of `moved` on the character's skeleton and skinned meshes (UsdSkel), to be
+    /// written to `out` (a USD character's output sublayers its file by a path relative to it).
+    pub fn usda(&self, moved: &Moved, name: &str, out: &Path) -> Result<String> {
         match &self.body {
             Body::Glb(g) => super::usd_write::write(g, moved, name, &self.path),
+            Body::Usd(u) => super::usd_rig::write(u, moved, name, &relative(&self.path, out)),
             Body::Bvh(_) => Err(Error::invalid(
                 &self.path,
                 "a BVH character has no mesh to write USD of: give the character as a .glb",

@@ -9,6 +9,7 @@
 //! - [`transfer`]: a motion moved onto a rig (world rotations and positions per frame), with
 //!   [`chain`]'s arc-length sampling and leg IK.
 //! - [`character`]: a character file read and mapped, and a motion retargeted onto it.
+//! - [`usd_rig`]: a USD character's skeleton, and the motion as a layer over the user's file.
 //! - [`fidelity`]: how closely the moved motion follows its source.
 //! - [`gltf_write`], [`usd_write`] and [`bvh`]: the moved motion written as an animation added
 //!   to the user's glTF binary, as UsdSkel with the character's skinned meshes, or as a BVH on
@@ -24,6 +25,7 @@ pub mod gltf_write;
 pub mod joint_map;
 pub mod map;
 pub mod transfer;
+pub mod usd_rig;
 pub mod usd_write;
 
 use glam::{DQuat, DVec3};

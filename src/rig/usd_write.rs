@@ -31,7 +31,8 @@ fn tuple(out: &mut String, vs: &[f64]) {
     out.push(')');
 }
 
-fn list<T>(out: &mut String, items: &[T], mut item: impl FnMut(&mut String, &T)) {
+/// Appends `items` as a USD array, each by `item`.
+pub(super) fn list<T>(out: &mut String, items: &[T], mut item: impl FnMut(&mut String, &T)) {
     out.push('[');
     for (i, x) in items.iter().enumerate() {
         if i > 0 {
@@ -40,6 +41,30 @@ fn list<T>(out: &mut String, items: &[T], mut item: impl FnMut(&mut String, &T))
         item(out, x);
     }
     out.push(']');
+}
+
+/// Appends the SkelAnimation's translation, rotation and scale time samples of `keys` (per
+/// frame, per joint in the animation's order), frame `i` at time code `i + 1`, each attribute
+/// line indented by `pad`.
+pub(super) fn samples(out: &mut String, keys: &[Vec<(DVec3, DQuat, DVec3)>], pad: &str) {
+    let attrs = [
+        "float3[] translations",
+        "quatf[] rotations",
+        "half3[] scales",
+    ];
+    for (pick, label) in attrs.iter().enumerate() {
+        writeln!(out, "\n{pad}{label}.timeSamples = {{").expect("string");
+        for (t, frame) in keys.iter().enumerate() {
+            write!(out, "{pad}    {}: ", t + 1).expect("string");
+            list(out, frame, |o, (p, r, s)| match pick {
+                0 => tuple(o, &p.to_array()),
+                1 => tuple(o, &[r.w, r.x, r.y, r.z]),
+                _ => tuple(o, &s.to_array()),
+            });
+            out.push_str(",\n");
+        }
+        write!(out, "{pad}}}").expect("string");
+    }
 }
 
 /// The USDA text of `moved` on the character `rig` (read from `path`, named in errors), the
@@ -138,23 +163,7 @@ pub fn write(rig: &GltfRig, moved: &Moved, name: &str, path: &Path) -> Result<St
                 .collect(),
         );
     }
-    for (label, pick) in [
-        ("float3[] translations", 0),
-        ("quatf[] rotations", 1),
-        ("half3[] scales", 2),
-    ] {
-        writeln!(out, "\n            {label}.timeSamples = {{").expect("string");
-        for (t, frame) in keys.iter().enumerate() {
-            write!(out, "                {}: ", t + 1).expect("string");
-            list(&mut out, frame, |o, (p, r, s)| match pick {
-                0 => tuple(o, &p.to_array()),
-                1 => tuple(o, &[r.w, r.x, r.y, r.z]),
-                _ => tuple(o, &s.to_array()),
-            });
-            out.push_str(",\n");
-        }
-        out.push_str("            }");
-    }
+    samples(&mut out, &keys, "            ");
     out.push_str("\n        }\n    }\n");
     meshes(&mut out, rig, &slot, &root, path)?;
     out.push_str("}\n");

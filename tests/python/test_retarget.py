@@ -176,3 +176,64 @@ def test_blender_imports_the_usd_on_the_fox(retargeted):
         return np.array([tuple(ev.matrix_world @ v.co) for v in ev.data.vertices])
 
     assert np.abs(verts(int(start)) - verts(int(start + end) // 2)).max() > 1.0
+
+
+def test_a_usd_character_from_blender(retargeted, omg, tmp_path):
+    """The fox exported by Blender's own USD exporter (Z up, its own prim layout) as the
+    character: omg's .usda is a layer over that file; usd-core validates it, its joints equal
+    the BVH omg wrote beside it (Z up turned to Y up), the skinned mesh moves and stands on the
+    floor, and Blender imports the layer with the fox's mesh skinned and animated."""
+    glb, fox = retargeted
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.import_scene.gltf(filepath=str(fox)) == {"FINISHED"}
+    character = tmp_path / "character" / "fox.usda"
+    character.parent.mkdir()
+    assert bpy.ops.wm.usd_export(filepath=str(character), export_animation=False) == {"FINISHED"}
+    out = tmp_path / "out"
+    dog = glb.parent.parent / f"{STEM}.bvh"             # omg's dog clip, the fixture's source
+    p = common.run([str(omg), "retarget", str(dog), "--rig", str(character), "-o", str(out)])
+    assert p.returncode == 0, p.stderr
+    usda, bvh = out / f"{STEM}.usda", out / f"{STEM}.bvh"
+    assert sorted(x.name for x in out.iterdir()) == [bvh.name, usda.name]
+    stage = Usd.Stage.Open(str(usda))
+    ctx = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    errors = [e for e in ctx.Validate(stage) if e.GetType() == UsdValidation.ValidationErrorType.Error]
+    assert not errors, [e.GetMessage() for e in errors][:10]
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
+    root = next(x for x in stage.Traverse() if x.IsA(UsdSkel.Root))
+    cache = UsdSkel.Cache()
+    cache.Populate(UsdSkel.Root(root), Usd.PrimDefaultPredicate)
+    skel = next(x for x in stage.Traverse() if x.IsA(UsdSkel.Skeleton))
+    sq = cache.GetSkelQuery(UsdSkel.Skeleton(skel))
+    assert sq.GetAnimQuery(), "no animation bound to the character's skeleton"
+    ref = tmp_path / "positions.json"
+    p = common.run([str(omg), "inspect", str(bvh), "--keep-translations", "--positions", str(ref)])
+    assert p.returncode == 0, p.stderr
+    d = json.loads(ref.read_text())
+    order = [str(t).rsplit("/", 1)[-1] for t in sq.GetJointOrder()]
+    frames = round(SECONDS * FPS)
+    worst = 0.0
+    for f in range(0, frames, 17):
+        world = sq.ComputeJointWorldTransforms(UsdGeom.XformCache(f + 1))
+        got = np.array([[m[3][0], m[3][2], -m[3][1]] for m in world])       # Z up → Y up
+        want = np.array([d["positions"][f][d["joints"].index(n)] for n in order])
+        worst = max(worst, float(np.abs(got - want).max()))
+    assert worst < 1e-3, f"USD and BVH joints differ by {worst} units"
+    mesh = next(x for x in stage.Traverse() if x.IsA(UsdGeom.Mesh))
+    q = cache.GetSkinningQuery(mesh)
+
+    def skinned(time):
+        pts = UsdGeom.Mesh(mesh).GetPointsAttr().Get(time)
+        assert q.ComputeSkinnedPoints(sq.ComputeSkinningTransforms(time), pts, time)
+        return np.array(pts)
+
+    first, middle = skinned(1), skinned(frames // 2)
+    assert np.abs(first - middle).max() > 1.0
+    assert abs(first[:, 2].min()) < 2.0, f"the skinned fox's lowest point is at z {first[:, 2].min()}"
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.wm.usd_import(filepath=str(usda), import_skeletons=True, set_frame_range=True) == {"FINISHED"}
+    meshes = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    assert len(meshes) == 1 and len(meshes[0].data.vertices) == fox_vertices(fox)
+    arm = next(o for o in bpy.context.scene.objects if o.type == "ARMATURE")
+    assert arm.animation_data and arm.animation_data.action
