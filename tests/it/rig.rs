@@ -512,5 +512,9 @@ fn bad_rigs_and_joint_maps_are_refused_by_name() {
         dir.path().join("x.glb").to_str().unwrap(),
     ]);
     assert_eq!(r.status.code(), Some(2), "{}", text(&r));
-    assert!(text(&r).contains("needs a .glb character"), "{}", text(&r));
+    assert!(
+        text(&r).contains("needs a .glb or .gltf character"),
+        "{}",
+        text(&r)
+    );
 }
