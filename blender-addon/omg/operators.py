@@ -72,7 +72,7 @@ class OMG_OT_generate(Operator):
                                                    ('FILE', "File", "")], default='SPECIES', options={'SKIP_SAVE'})
     target_armature: StringProperty(name="Armature", description="Name of the armature object to animate",
                                     options={'SKIP_SAVE'})
-    target_file: StringProperty(name="Character", description="A .glb or .bvh character", subtype='FILE_PATH',
+    target_file: StringProperty(name="Character", description="A .glb, .gltf, USD or .bvh character", subtype='FILE_PATH',
                                 options={'SKIP_SAVE'})
     wait: BoolProperty(name="Wait", description="Block until omg finishes (for scripts)",
                        options={'SKIP_SAVE', 'HIDDEN'})

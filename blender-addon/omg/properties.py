@@ -157,11 +157,11 @@ class OMG_PG_settings(PropertyGroup):
                          items=[('SPECIES', "Species", "omg's own skeleton of the species, imported as a new object"),
                                 ('ARMATURE', "Armature", "Your armature (with the mesh it deforms): the motion "
                                  "is added to it as a new action"),
-                                ('FILE', "File", "A character file (.glb or .bvh): imported with the motion")],
+                                ('FILE', "File", "A character file (.glb, .gltf, USD or .bvh): imported with the motion")],
                          default='SPECIES')
     target_armature: PointerProperty(name="Armature", description="The armature to animate",
                                      type=bpy.types.Object, poll=lambda self, o: o.type == 'ARMATURE')
-    target_file: StringProperty(name="Character", description="A quadruped character: .glb (skinned) or .bvh",
+    target_file: StringProperty(name="Character", description="A quadruped character: .glb/.gltf or .usda/.usd/.usdc (skinned) or .bvh",
                                 default="", subtype='FILE_PATH')
     status: StringProperty(name="Status", description="What omg is doing or did last", default="")
     preview: StringProperty(name="Preview", description="Contact sheet of the last generated clip",
