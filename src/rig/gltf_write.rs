@@ -12,18 +12,17 @@ use super::gltf::GltfRig;
 use super::transfer::Moved;
 use crate::error::{Error, Result};
 
-/// Joint `j`'s world-space change at frame `t` of `moved`: rest world → world now
-/// (`T(position) · R(delta) · T(−rest)`).
-pub fn moved_delta(rig: &GltfRig, moved: &Moved, t: usize, j: usize) -> DMat4 {
-    let k = t * moved.joints + j;
-    DMat4::from_translation(moved.position[k])
-        * DMat4::from_quat(moved.delta[k])
-        * DMat4::from_translation(-rig.rig.joints[j].rest)
-}
-
 /// Joint `j`'s world matrix at frame `t` of `moved` (its rest scale kept).
 pub fn moved_world(rig: &GltfRig, moved: &Moved, t: usize, j: usize) -> DMat4 {
-    moved_delta(rig, moved, t, j) * rig.rest_world[j]
+    moved.change(t, j, rig.rig.joints[j].rest) * rig.rest_world[j]
+}
+
+/// `r` in the hemisphere of `previous` (which becomes `r`), so linear blending between
+/// consecutive keys takes the short way.
+pub(super) fn continuous(previous: &mut DQuat, r: DQuat) -> DQuat {
+    let r = if previous.dot(r) < 0.0 { -r } else { r };
+    *previous = r;
+    r
 }
 
 /// The glTF binary of `rig`'s file with `moved` added as the animation `name` (made unique
@@ -41,18 +40,16 @@ pub fn write(rig: &GltfRig, moved: &Moved, name: &str, extras: Value) -> Result<
     // Local transforms per frame and joint.
     let mut rot = vec![DQuat::IDENTITY; frames * n];
     let mut tra = vec![DVec3::ZERO; frames * n];
+    let mut previous = vec![DQuat::IDENTITY; n];
     for t in 0..frames {
         for j in 0..n {
             let parent = match rig.joint_ancestor[j] {
-                Some(a) => moved_delta(rig, moved, t, a) * rig.parent_rest_world[j],
+                Some(a) => moved.change(t, a, rig.rig.joints[a].rest) * rig.parent_rest_world[j],
                 None => rig.parent_rest_world[j],
             };
             let (_, r, p) =
                 (parent.inverse() * moved_world(rig, moved, t, j)).to_scale_rotation_translation();
-            let r = r.normalize();
-            // Keep consecutive keys in one hemisphere, so linear blending takes the short way.
-            let prev = if t > 0 { rot[(t - 1) * n + j] } else { r };
-            rot[t * n + j] = if prev.dot(r) < 0.0 { -r } else { r };
+            rot[t * n + j] = continuous(&mut previous[j], r.normalize());
             tra[t * n + j] = p;
         }
     }

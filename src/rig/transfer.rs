@@ -20,7 +20,7 @@
 
 use std::path::Path;
 
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DMat3, DMat4, DQuat, DVec3};
 
 use super::chain;
 use super::map::Mapping;
@@ -77,6 +77,16 @@ impl Moved {
     /// Number of frames.
     pub fn frames(&self) -> usize {
         self.position.len() / self.joints.max(1)
+    }
+
+    /// Joint `j`'s world-space change at frame `t`, from its rest world position `rest` to where
+    /// it is now: `T(position) · R(delta) · T(−rest)`. A joint's world matrix now is this times
+    /// its rest world matrix.
+    pub fn change(&self, t: usize, j: usize, rest: DVec3) -> DMat4 {
+        let k = t * self.joints + j;
+        DMat4::from_translation(self.position[k])
+            * DMat4::from_quat(self.delta[k])
+            * DMat4::from_translation(-rest)
     }
 
     /// The runs of frames (first, last; inclusive) in which leg `k`'s paw was planted.

@@ -11,7 +11,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use glam::{DMat4, DQuat, DVec3};
+use glam::DMat4;
 
 use super::transfer::Moved;
 use super::{Rig, RigJoint};
@@ -290,34 +290,12 @@ pub fn write(rig: &UsdRig, moved: &Moved, name: &str, sublayer: &str) -> Result<
     super::usd_write::list(&mut out, &rig.tokens, |o, t| {
         write!(o, "\"{t}\"").expect("string")
     });
-    let mut previous = vec![DQuat::IDENTITY; n];
-    let mut keys: Vec<Vec<(DVec3, DQuat, DVec3)>> = Vec::with_capacity(frames);
-    for t in 0..frames {
-        let world = |j: usize| {
-            let k = t * n + j;
-            DMat4::from_translation(moved.position[k])
-                * DMat4::from_quat(moved.delta[k])
-                * DMat4::from_translation(-rig.rig.joints[j].rest)
-                * rig.rest_world[j]
-        };
-        keys.push(
-            (0..n)
-                .map(|j| {
-                    let local = match rig.rig.joints[j].parent {
-                        Some(p) => world(p).inverse() * world(j),
-                        None => back * world(j),
-                    };
-                    let (s, r, p) = local.to_scale_rotation_translation();
-                    let mut r = r.normalize();
-                    if r.dot(previous[j]) < 0.0 {
-                        r = -r;
-                    }
-                    previous[j] = r;
-                    (p, r, s)
-                })
-                .collect(),
-        );
-    }
+    let world = |t: usize, j: usize| moved.change(t, j, rig.rig.joints[j].rest) * rig.rest_world[j];
+    let order: Vec<usize> = (0..n).collect();
+    let keys = super::usd_write::keys(frames, &order, |t, j| match rig.rig.joints[j].parent {
+        Some(p) => world(t, p).inverse() * world(t, j),
+        None => back * world(t, j),
+    });
     super::usd_write::samples(&mut out, &keys, &format!("{pad}    "));
     writeln!(out, "\n{pad}}}").expect("string");
     for k in (0..depth).rev() {

@@ -15,7 +15,7 @@ use std::path::Path;
 use glam::{DMat4, DQuat, DVec3};
 
 use super::gltf::GltfRig;
-use super::gltf_write::moved_world;
+use super::gltf_write::{continuous, moved_world};
 use super::transfer::Moved;
 use crate::error::{Error, Result};
 use crate::io::usda::{matrix, num32 as num, prim_name};
@@ -41,6 +41,28 @@ pub(super) fn list<T>(out: &mut String, items: &[T], mut item: impl FnMut(&mut S
         item(out, x);
     }
     out.push(']');
+}
+
+/// Per frame `t < frames`, the (translation, rotation, scale) of each joint of `order` from its
+/// local matrix `local(t, j)`, rotations kept continuous from frame to frame.
+pub(super) fn keys(
+    frames: usize,
+    order: &[usize],
+    local: impl Fn(usize, usize) -> DMat4,
+) -> Vec<Vec<(DVec3, DQuat, DVec3)>> {
+    let mut previous = vec![DQuat::IDENTITY; order.len()];
+    (0..frames)
+        .map(|t| {
+            order
+                .iter()
+                .zip(&mut previous)
+                .map(|(&j, prev)| {
+                    let (s, r, p) = local(t, j).to_scale_rotation_translation();
+                    (p, continuous(prev, r.normalize()), s)
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Appends the SkelAnimation's translation, rotation and scale time samples of `keys` (per
@@ -144,25 +166,9 @@ pub fn write(rig: &GltfRig, moved: &Moved, name: &str, path: &Path) -> Result<St
     list(&mut out, &ordered, |o, p| {
         write!(o, "\"{p}\"").expect("string")
     });
-    let mut keys: Vec<Vec<(DVec3, DQuat, DVec3)>> = Vec::with_capacity(frames);
-    let mut previous = vec![DQuat::IDENTITY; n];
-    for t in 0..frames {
-        let world = |j: usize| moved_world(rig, moved, t, j);
-        keys.push(
-            order
-                .iter()
-                .map(|&j| {
-                    let (s, r, p) = local(&world, j).to_scale_rotation_translation();
-                    let mut r = r.normalize();
-                    if r.dot(previous[j]) < 0.0 {
-                        r = -r;
-                    }
-                    previous[j] = r;
-                    (p, r, s)
-                })
-                .collect(),
-        );
-    }
+    let keys = keys(frames, &order, |t, j| {
+        local(&|k| moved_world(rig, moved, t, k), j)
+    });
     samples(&mut out, &keys, "            ");
     out.push_str("\n        }\n    }\n");
     meshes(&mut out, rig, &slot, &root, path)?;

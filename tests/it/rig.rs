@@ -282,19 +282,8 @@ fn glb_json(glb: &[u8]) -> serde_json::Value {
 /// `glb` with its JSON chunk replaced by `json`.
 fn with_json(glb: &[u8], json: &serde_json::Value) -> Vec<u8> {
     let len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
-    let mut text = serde_json::to_vec(json).unwrap();
-    while text.len() % 4 != 0 {
-        text.push(b' ');
-    }
-    let rest = &glb[20 + len..];
-    let mut out = b"glTF".to_vec();
-    out.extend(2u32.to_le_bytes());
-    out.extend(((20 + text.len() + rest.len()) as u32).to_le_bytes());
-    out.extend((text.len() as u32).to_le_bytes());
-    out.extend(b"JSON");
-    out.extend(&text);
-    out.extend(rest);
-    out
+    let bin = glb[20 + len + 8..].to_vec();
+    omg::io::glb::container(serde_json::to_vec(json).unwrap(), bin).unwrap()
 }
 
 /// A horse-like test rig of another convention than the fox's: `.L/.R` names, a four-joint
