@@ -21,7 +21,7 @@ pub const THRESHOLD: f64 = 0.04;
 
 /// Head drop per unit of source drop beyond [`THRESHOLD`], as a fraction of the animal's
 /// head height at rest.
-pub const GAIN: f64 = 3.0;
+pub const GAIN: f64 = 5.0;
 
 /// Largest drop, as a fraction of that head height (a grazing head near the ground).
 pub const MAX_DROP: f64 = 0.5;

@@ -115,11 +115,12 @@ pub fn raise(skeleton: &Skeleton, clip: &Clip, lifts: &[[f64; 4]]) -> Result<Cli
         fk::pose_world(skeleton, clip, f, &mut w);
         let right = crate::motion::repose::body_right(&w, across);
         let forward = DVec3::Y.cross(right).normalize_or_zero();
-        // The floor under the paws that stay down: the lowest of them, less its clearance.
+        // The floor the decoded frame stands on: its lowest paw, less that paw's clearance. The
+        // paw about to lift counts too (as decoded, before the lift): a decoder that leaves the
+        // other paws hovering over it would otherwise set its partner down in mid-air.
         let floor = legs
             .iter()
             .enumerate()
-            .filter(|&(k, _)| want[k] <= 1e-4)
             .filter_map(|(k, l)| l.as_ref().map(|l| l.contact(&w).y - clear[k]))
             .fold(f64::INFINITY, f64::min);
         for (k, leg) in legs.iter().enumerate() {
