@@ -20,7 +20,9 @@ use crate::motion::{Clip, Skeleton};
 pub const THRESHOLD: f64 = 0.04;
 
 /// Head drop per unit of source drop beyond [`THRESHOLD`], as a fraction of the animal's
-/// head height at rest.
+/// head height at rest. 5: the shipped decoder carries its head at 1.01–1.06 of its standing
+/// height, and a 6–11 % bow must still take it under three quarters of it
+/// (`reports/experiments.md` rows 24 and 29).
 pub const GAIN: f64 = 5.0;
 
 /// Largest drop, as a fraction of that head height (a grazing head near the ground).
