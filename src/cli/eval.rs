@@ -29,12 +29,13 @@ pub struct EvalArgs {
     #[arg(long, default_value = "models/evaluator")]
     evaluator: PathBuf,
     /// Systems, comma-separated: real, retrieval, human-source (the library's human motion
-    /// before translation, a diagnostic), full (as `omg generate` runs), full-raw (without the
-    /// foot-skate cleanup), text-only.
+    /// before translation, a diagnostic), full (as `omg generate` runs), full-train-humans (the
+    /// same with the human test clips out of its library), full-raw (without the foot-skate
+    /// cleanup), text-only.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "real,retrieval,human-source,full,full-raw,text-only"
+        default_value = "real,retrieval,human-source,full,full-train-humans,full-raw,text-only"
     )]
     systems: Vec<String>,
     /// A further checkpoint to score as NAME=DIR (animal-only, no-ee, no-cons, mlp-head, or

@@ -10,19 +10,22 @@ use super::protocol::{Row, Settings};
 
 /// The paper's Table 1 claims, checked on the out-of-distribution protocol: (metric, system
 /// expected better, system expected worse).
-const CLAIMS: [(Metric, &str, &str); 4] = [
+const CLAIMS: [(Metric, &str, &str); 6] = [
     (Metric::R3, "full", "retrieval"),
     (Metric::MmDist, "full", "retrieval"),
+    (Metric::R3, "full-train-humans", "retrieval"),
+    (Metric::MmDist, "full-train-humans", "retrieval"),
     (Metric::R3, "full", "animal-only"),
     (Metric::MmDist, "full", "animal-only"),
 ];
 
 /// Systems that are not the full model or a retrained variant of it (an ablation, another
 /// training seed), so stay out of the Table 3 layout.
-const NOT_ABLATIONS: [&str; 6] = [
+const NOT_ABLATIONS: [&str; 7] = [
     "real",
     "retrieval",
     "human-source",
+    "full-train-humans",
     "full-raw",
     "text-only",
     "animal-only",
@@ -241,6 +244,16 @@ impl Report {
         for l in lines {
             let _ = writeln!(s, "{l}");
         }
+        let _ = writeln!(
+            s,
+            "\nWhat the full model draws on here: its human library holds every human window, \
+             the test split's too, so an out-of-distribution prompt's source is usually the \
+             captured motion its caption was written for (the paper's inference from \"a ground \
+             truth motion\", §3.2; the `human library motion` row scores those sources). \
+             Retrieval draws on the animal training windows only. The row `human library \
+             without the test split` is the full model with those clips out of its reach: the \
+             human training clip whose caption fits best drives each prompt instead."
+        );
         let _ = writeln!(s);
     }
 }

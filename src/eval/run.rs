@@ -5,7 +5,8 @@
 use std::path::Path;
 use std::time::Instant;
 
-use crate::data::store::Dataset;
+use crate::data::split::Split;
+use crate::data::store::{Dataset, DomainKind};
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
 use crate::io::atomic::write_atomic;
@@ -28,6 +29,9 @@ pub enum SystemKind {
     HumanSource,
     /// The model as `omg generate` runs it.
     Full,
+    /// The model with its human library cut to the training clips, so that no prompt's own
+    /// human test clip can be its source.
+    FullTrainHumans,
     /// The model without the foot-skate cleanup.
     FullRaw,
     /// The model's text-only rollout.
@@ -36,11 +40,12 @@ pub enum SystemKind {
 
 impl SystemKind {
     /// Every system, in the default order.
-    pub const ALL: [SystemKind; 6] = [
+    pub const ALL: [SystemKind; 7] = [
         SystemKind::Real,
         SystemKind::Retrieval,
         SystemKind::HumanSource,
         SystemKind::Full,
+        SystemKind::FullTrainHumans,
         SystemKind::FullRaw,
         SystemKind::TextOnly,
     ];
@@ -52,6 +57,7 @@ impl SystemKind {
             SystemKind::Retrieval => "retrieval",
             SystemKind::HumanSource => "human-source",
             SystemKind::Full => "full",
+            SystemKind::FullTrainHumans => "full-train-humans",
             SystemKind::FullRaw => "full-raw",
             SystemKind::TextOnly => "text-only",
         }
@@ -85,10 +91,32 @@ impl SystemKind {
             SystemKind::Retrieval => System::Retrieval,
             SystemKind::HumanSource => System::HumanSource(checkpoint),
             SystemKind::Full => model("omg (full model)", false, true),
+            SystemKind::FullTrainHumans => {
+                model("omg, human library without the test split", false, true)
+            }
             SystemKind::FullRaw => model("omg, --no-clean-feet", false, false),
             SystemKind::TextOnly => model("omg, text-only rollout", true, true),
         }
     }
+}
+
+/// `checkpoint` loaded again with its human library cut to `dataset`'s human training clips.
+fn train_humans_only(checkpoint: &Checkpoint, dataset: &Dataset) -> Result<Checkpoint> {
+    let dir = (checkpoint.name != "default").then(|| Path::new(&checkpoint.name));
+    let mut ck = Checkpoint::load(dir)?;
+    let (index, _) = dataset.domain(DomainKind::Human);
+    let test: std::collections::HashSet<&str> = (index.clips.iter())
+        .filter(|c| c.split == Split::Test)
+        .map(|c| c.name.as_str())
+        .collect();
+    // Window ids are `human/<clip>/<start>`.
+    ck.library.retain(|e| {
+        !e.id
+            .split('/')
+            .nth(1)
+            .is_some_and(|clip| test.contains(clip))
+    });
+    Ok(ck)
 }
 
 /// The baseline and ablations of the paper (each `pipelines/train-NAME.toml`), with what they
@@ -173,7 +201,18 @@ pub fn evaluate(
     let protocols = protocol::protocols(plan.dataset, &registry, settings.max_items, embed)?;
     let sources = Sources::new(plan.dataset, embed)?;
     let main = plan.checkpoint;
-    let mut systems: Vec<System> = plan.systems.iter().map(|s| s.system(main)).collect();
+    let train_humans = match plan.systems.contains(&SystemKind::FullTrainHumans) {
+        true => Some(train_humans_only(main, plan.dataset)?),
+        false => None,
+    };
+    let mut systems: Vec<System> = plan
+        .systems
+        .iter()
+        .map(|s| match (s, &train_humans) {
+            (SystemKind::FullTrainHumans, Some(ck)) => s.system(ck),
+            _ => s.system(main),
+        })
+        .collect();
     for a in plan.ablations {
         let mut name = ABLATIONS
             .iter()

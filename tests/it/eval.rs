@@ -15,7 +15,7 @@ fn eval(data: &Path, out: &Path, threads: usize) -> serde_json::Value {
             "--data",
             data.to_str().unwrap(),
             "--systems",
-            "real,retrieval,human-source,full",
+            "real,retrieval,human-source,full,full-train-humans",
             "--out",
             out.to_str().unwrap(),
         ],
@@ -79,6 +79,19 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
     let fallback = m(full, "text-only %");
     assert!((0.0..=100.0).contains(&fallback), "text-only % {fallback}");
     assert!(real["metrics"].get("text-only %").is_none());
+    // Out of distribution the prompts are the human test captions: without the test clips in
+    // its human library the full model draws on other sources, and scores otherwise.
+    let ood = |name: &str| {
+        (tables[1][1].as_array().unwrap().iter())
+            .find(|r| r["key"] == name)
+            .unwrap_or_else(|| panic!("no out-of-distribution row for {name}"))
+            .clone()
+    };
+    assert_ne!(
+        m(&ood("full"), "MM-Dist"),
+        m(&ood("full-train-humans"), "MM-Dist"),
+        "the human test clips were not taken out of the library"
+    );
     let b = eval(&data, &dir.path().join("b"), 1);
     assert_eq!(
         a["protocols"], b["protocols"],
