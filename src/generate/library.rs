@@ -61,12 +61,12 @@ impl Library {
 
     /// Keeps only the windows `keep` accepts (their data stays in place, unreachable).
     pub fn retain(&mut self, keep: impl Fn(&Entry) -> bool) {
-        let kept: Vec<bool> = self.entries.iter().map(&keep).collect();
-        let mut k = kept.iter();
-        self.entries
-            .retain(|_| *k.next().expect("one flag per entry"));
-        let mut k = kept.iter();
-        self.cues.retain(|_| *k.next().expect("one flag per entry"));
+        let (entries, cues) = std::mem::take(&mut self.entries)
+            .into_iter()
+            .zip(std::mem::take(&mut self.cues))
+            .filter(|(e, _)| keep(e))
+            .unzip();
+        (self.entries, self.cues) = (entries, cues);
     }
 
     /// A library from the bytes of `<domain>-library.json` and `<domain>-library.safetensors`.

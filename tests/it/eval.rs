@@ -39,14 +39,13 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
     let a = eval(&data, &dir.path().join("a"), 2);
     let tables = a["protocols"].as_array().unwrap();
     assert_eq!(tables.len(), 2);
-    let id = &tables[0][1];
-    let system = |name: &str| {
-        id.as_array()
-            .unwrap()
-            .iter()
+    // The row of system `name` in protocol table `t` (0 in distribution, 1 out of it).
+    let row_of = |t: usize, name: &str| {
+        (tables[t][1].as_array().unwrap().iter())
             .find(|r| r["key"] == name)
-            .unwrap_or_else(|| panic!("no row for {name}"))
+            .unwrap_or_else(|| panic!("no row for {name} in table {t}"))
     };
+    let system = |name: &str| row_of(0, name);
     let real = system("real");
     let m = |row: &serde_json::Value, k: &str| row["metrics"][k]["mean"].as_f64().unwrap();
     // The prompts weight each test window by its caption count, so not exactly the reference.
@@ -81,15 +80,9 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
     assert!(real["metrics"].get("text-only %").is_none());
     // Out of distribution the prompts are the human test captions: without the test clips in
     // its human library the full model draws on other sources, and scores otherwise.
-    let ood = |name: &str| {
-        (tables[1][1].as_array().unwrap().iter())
-            .find(|r| r["key"] == name)
-            .unwrap_or_else(|| panic!("no out-of-distribution row for {name}"))
-            .clone()
-    };
     assert_ne!(
-        m(&ood("full"), "MM-Dist"),
-        m(&ood("full-train-humans"), "MM-Dist"),
+        m(row_of(1, "full"), "MM-Dist"),
+        m(row_of(1, "full-train-humans"), "MM-Dist"),
         "the human test clips were not taken out of the library"
     );
     let b = eval(&data, &dir.path().join("b"), 1);
