@@ -360,7 +360,7 @@ fn from_file(
 enum Transfer {
     /// Nothing: the text-only rollout.
     None,
-    /// Human motion: its heading, the lift of one raised hand or foot, and a bow.
+    /// Human motion: its heading and path, the lift of one raised hand or foot, and a bow.
     Human {
         /// Its root track.
         track: Option<Vec<[f32; 4]>>,
@@ -408,7 +408,10 @@ impl Transfer {
                     clip = head::lower(skeleton, &clip, &drops)?;
                 }
                 match nonempty(track) {
-                    Some(track) => root::follow_heading(skeleton, &clip, &track),
+                    Some(track) => {
+                        let scale = root::froude_scale(skeleton, &ck.human.skeleton);
+                        root::follow_path(skeleton, &clip, &track, scale)
+                    }
                     None => Ok(clip),
                 }
             }

@@ -1,46 +1,61 @@
-//! Root motion from the source: the heading of the human motion a generation translates, put on
-//! the animal, so "turns left while walking" turns left.
+//! Root motion from the source: the heading and path of the motion a generation starts from,
+//! put on the animal, so "turns left while walking" turns left and "stands still" stands.
 //!
 //! The network transfers limb motion but barely any heading (a human's 100° turn came out as
-//! −10°), because the root slot holds world-frame steps that differ in scale and meaning between
-//! the domains. The source's heading change per frame is applied to the animal as a yaw about its
-//! root, and its own steps are turned with it, so its gait keeps its speed and the feet still
-//! match the body's travel.
+//! −10°) or speed, because the root slot holds world-frame steps that differ in scale and meaning
+//! between the domains. The source's heading change per frame is applied to the animal as a yaw
+//! about its root, and its horizontal path replaces the decoded one: a human's scaled for
+//! dynamic similarity ([`froude_scale`]), an animal window's by the two animals' sizes.
 
 use glam::{DQuat, DVec3};
 
-use crate::data::tracks::{track, wrap};
+use crate::data::canonical::standing_height;
+use crate::data::tracks::track;
 use crate::error::Result;
 use crate::motion::{Clip, Skeleton};
 
-/// `clip` (on `skeleton`) turned frame by frame so that its heading changes as `source`'s does
-/// (a [`track`]; frame `f` of the clip follows row `f`, the last row holding past its end): the
-/// root rotation gains a yaw of (source change − own change) since frame 0, so the clip's heading
-/// is the source's exactly (the decoder's own heading comes out in steps of one latent frame, and
-/// a smoothed correction let those through), and each root step is turned by that frame's yaw. Heights, limbs and the
-/// clip's speed are kept.
-pub fn follow_heading(skeleton: &Skeleton, clip: &Clip, source: &[[f32; 4]]) -> Result<Clip> {
-    follow(skeleton, clip, source, None)
+/// The factor that takes a path of `source`'s (a human's) to `target`'s (an animal's) at the same
+/// Froude number v² / (g h), the ratio under which legged animals of different sizes move alike
+/// (walk, trot and gallop change at about the same value): over the same time, distances scale
+/// by √(h_target / h_source), h the standing root height ([`standing_height`]).
+pub fn froude_scale(target: &Skeleton, source: &Skeleton) -> f64 {
+    (standing_height(target) / standing_height(source)).sqrt()
 }
 
-/// [`follow_heading`], and the root's path (horizontal and height) replaced by `source`'s,
-/// scaled by `scale` and turned to start along the clip's own first heading: for a source that is the same motion
-/// the clip was decoded from (an animal library window), so its real path comes back with it
-/// ("stands still" stands, "runs" keeps its speed).
+/// `clip` (on `skeleton`) turned frame by frame so that its heading changes as `source`'s does
+/// (a [`track`]; frame `f` of the clip follows row `f`, the last row holding past its end), and
+/// its root moved along `source`'s horizontal path scaled by `scale` and turned to start along
+/// the clip's own first heading: the root rotation gains a yaw of (source change − own change)
+/// since frame 0, so the clip's heading is the source's exactly (the decoder's own heading comes
+/// out in steps of one latent frame). Root heights and limbs are the clip's; the decoded steps
+/// are dropped, so a source that stands still gives a clip that stays where it is.
+pub fn follow_path(
+    skeleton: &Skeleton,
+    clip: &Clip,
+    source: &[[f32; 4]],
+    scale: f64,
+) -> Result<Clip> {
+    follow(skeleton, clip, source, scale, false)
+}
+
+/// [`follow_path`], and the root's height too replaced by `source`'s, scaled by `scale`: for a
+/// source that is the same motion the clip was decoded from (an animal library window), so its
+/// real path comes back with it ("stands still" stands, "runs" keeps its speed).
 pub fn follow_track(
     skeleton: &Skeleton,
     clip: &Clip,
     source: &[[f32; 4]],
     scale: f64,
 ) -> Result<Clip> {
-    follow(skeleton, clip, source, Some(scale))
+    follow(skeleton, clip, source, scale, true)
 }
 
 fn follow(
     skeleton: &Skeleton,
     clip: &Clip,
     source: &[[f32; 4]],
-    path_scale: Option<f64>,
+    scale: f64,
+    heights: bool,
 ) -> Result<Clip> {
     let (Some(own), Some(first)) = (track(skeleton, clip), source.first()) else {
         return Ok(clip.clone());
@@ -49,88 +64,28 @@ fn follow(
     let joints = clip.joint_count();
     let s0 = first[2] as f64;
     let a0 = own.first().map_or(0.0, |r| r[2] as f64);
-    let yaw: Vec<f64> = (0..frames)
-        .map(|f| {
-            let s = source[f.min(source.len() - 1)][2] as f64 - s0;
-            s - (own[f][2] as f64 - a0)
-        })
-        .collect();
     let root = clip.root_translation();
     let mut rotations = clip.rotations().to_vec();
-    let mut positions = Vec::with_capacity(frames);
     let start = DVec3::new(root[0].x, 0.0, root[0].z);
-    let mut at = start;
     // The source's path turned from its first heading onto the clip's.
     let turn = DQuat::from_rotation_y(a0 - s0);
     let xz = |r: &[f32; 4]| DVec3::new(r[0] as f64, 0.0, r[1] as f64);
-    let travel = travel_angles(source);
-    for f in 0..frames {
-        let q = DQuat::from_rotation_y(yaw[f]);
-        rotations[f * joints] = (q * rotations[f * joints]).normalize();
-        let mut y = root[f].y;
-        if let Some(k) = path_scale {
-            let r = &source[f.min(source.len() - 1)];
-            at = start + turn * (xz(r) - xz(first)) * k;
-            y = r[3] as f64 * k;
-        }
-        positions.push(DVec3::new(at.x, y, at.z));
-        if path_scale.is_none() && f + 1 < frames {
-            let step = DVec3::new(root[f + 1].x - root[f].x, 0.0, root[f + 1].z - root[f].z);
-            // The step turned to leave the body the way the source's does (forward, backward,
-            // sideways), by as much as the source is moving.
-            let (angle, weight) = travel[f.min(travel.len() - 1)];
-            let own_angle = body_angle(step, own[f][2] as f64);
-            let extra = match own_angle {
-                Some(a) => weight * wrap(angle - a),
-                None => 0.0,
-            };
-            at += q * DQuat::from_rotation_y(extra) * step;
-        }
-    }
-    Clip::new(clip.fps(), joints, positions, rotations)
-}
-
-/// Window (frames each side, 20 fps) a source's travel direction is measured over.
-const TRAVEL_SPAN: usize = 5;
-
-/// Source speeds (÷ its root height, per frame at 20 fps) from which its travel direction is
-/// taken in part, and in full.
-const TRAVEL_SPEEDS: (f64, f64) = (0.004, 0.012);
-
-/// Per source frame, the direction it travels relative to its own heading (radians, 0 ahead,
-/// +π/2 to its left, π behind) over ±[`TRAVEL_SPAN`] frames, and how much to follow it: 0 when
-/// it barely moves, 1 from a slow walk on ([`TRAVEL_SPEEDS`]).
-fn travel_angles(source: &[[f32; 4]]) -> Vec<(f64, f64)> {
-    let n = source.len();
-    let mut heights: Vec<f64> = source.iter().map(|r| r[3] as f64).collect();
-    heights.sort_by(f64::total_cmp);
-    let height = heights.get(n / 2).copied().unwrap_or(1.0).max(1e-3);
-    (0..n)
+    let positions = (0..frames)
         .map(|f| {
-            let (a, b) = (f.saturating_sub(TRAVEL_SPAN), (f + TRAVEL_SPAN).min(n - 1));
-            if b <= a {
-                return (0.0, 0.0);
-            }
-            let d = DVec3::new(
-                (source[b][0] - source[a][0]) as f64,
-                0.0,
-                (source[b][1] - source[a][1]) as f64,
-            );
-            let speed = d.length() / (b - a) as f64 / height;
-            let (lo, hi) = TRAVEL_SPEEDS;
-            let weight = ((speed - lo) / (hi - lo)).clamp(0.0, 1.0);
-            match body_angle(d, source[f][2] as f64) {
-                Some(angle) => (angle, weight),
-                None => (0.0, 0.0),
-            }
+            let r = &source[f.min(source.len() - 1)];
+            let yaw = (r[2] as f64 - s0) - (own[f][2] as f64 - a0);
+            let q = DQuat::from_rotation_y(yaw);
+            rotations[f * joints] = (q * rotations[f * joints]).normalize();
+            let at = start + turn * (xz(r) - xz(first)) * scale;
+            let y = if heights {
+                r[3] as f64 * scale
+            } else {
+                root[f].y
+            };
+            DVec3::new(at.x, y, at.z)
         })
-        .collect()
-}
-
-/// The direction of horizontal step `d` relative to heading `h` (radians about +Y, 0 facing
-/// +Z): 0 ahead, +π/2 to the left; `None` for no step.
-fn body_angle(d: DVec3, h: f64) -> Option<f64> {
-    (d.x * d.x + d.z * d.z > 1e-18).then(|| wrap(d.x.atan2(d.z) - h))
+        .collect();
+    Clip::new(clip.fps(), joints, positions, rotations)
 }
 
 #[cfg(test)]
@@ -164,9 +119,10 @@ mod tests {
     }
 
     #[test]
-    fn the_clip_turns_as_the_source_does_at_its_own_speed() {
+    fn the_clip_turns_and_travels_as_the_source_does() {
         let (skeleton, clip) = straight();
-        let turned = follow_heading(&skeleton, &clip, &turning(1.5)).unwrap();
+        let source = turning(1.5);
+        let turned = follow_path(&skeleton, &clip, &source, 0.5).unwrap();
         let t = track(&skeleton, &turned).unwrap();
         // A steady turn comes through whole, ends included.
         let mid = (t[30][2] - t[0][2]) as f64;
@@ -176,13 +132,20 @@ mod tests {
         );
         let change = (t[59][2] - t[0][2]) as f64;
         assert!((change - 1.5).abs() < 1e-3, "heading change {change}");
-        // Same path length (its own speed), now bending to the left (+X when facing +Z).
-        let len = |c: &Clip| {
-            let r = c.root_translation();
-            r.windows(2).map(|w| (w[1] - w[0]).length()).sum::<f64>()
-        };
-        assert!((len(&turned) - len(&clip)).abs() < 1e-9);
-        assert!(turned.root_translation()[59].x > 0.3);
+        // The source's path at half its length, bending to the left (+X when facing +Z), at the
+        // clip's own heights.
+        let len = |r: &[DVec3]| r.windows(2).map(|w| (w[1] - w[0]).length()).sum::<f64>();
+        let src: Vec<DVec3> = source
+            .iter()
+            .map(|r| DVec3::new(r[0] as f64, 0.0, r[1] as f64))
+            .collect();
+        let r = turned.root_translation();
+        assert!((len(r) - 0.5 * len(&src)).abs() < 1e-5);
+        assert!(r[59].x > 0.3);
+        assert!(r
+            .iter()
+            .zip(clip.root_translation())
+            .all(|(a, b)| a.y == b.y));
     }
 
     #[test]
@@ -208,16 +171,28 @@ mod tests {
         let back: Vec<[f32; 4]> = (0..60).map(|f| [0.0, -0.02 * f as f32, 0.0, 0.9]).collect();
         let right: Vec<[f32; 4]> = (0..60).map(|f| [-0.02 * f as f32, 0.0, 0.0, 0.9]).collect();
         let end = |source: &[[f32; 4]]| {
-            let out = follow_heading(&skeleton, &clip, source).unwrap();
+            let out = follow_path(&skeleton, &clip, source, 1.0).unwrap();
             let r = out.root_translation();
             r[59] - r[0]
         };
         let (b, s) = (end(&back), end(&right));
-        assert!(b.z < -1.4 && b.x.abs() < 1e-3, "{b}");
-        assert!(s.x < -1.4 && s.z.abs() < 1e-3, "{s}");
-        // A source standing still leaves the clip's own steps alone.
+        assert!((b.z + 1.18).abs() < 1e-4 && b.x.abs() < 1e-4, "{b}");
+        assert!((s.x + 1.18).abs() < 1e-4 && s.z.abs() < 1e-4, "{s}");
+        // A source standing still holds the clip where it is, whatever its decoded steps.
         let still = vec![[0.0, 0.0, 0.0, 0.9]; 60];
-        let e = end(&still);
-        assert!((e.z - 0.025 * 59.0).abs() < 1e-9 && e.x.abs() < 1e-9, "{e}");
+        assert!(end(&still).length() < 1e-9);
+    }
+
+    #[test]
+    fn dynamic_similarity_slows_a_smaller_animal_by_the_root_of_its_size() {
+        let human = crate::motion::skeleton_file::builtin("human-bandai")
+            .unwrap()
+            .skeleton;
+        let dog = species::find("dog").unwrap().skeleton().unwrap();
+        let k = froude_scale(&dog, &human);
+        let ratio = standing_height(&dog) / standing_height(&human);
+        assert!(ratio < 1.0, "the dog stands lower than a person");
+        assert!((k * k - ratio).abs() < 1e-12 && k > ratio);
+        assert!((froude_scale(&human, &human) - 1.0).abs() < 1e-12);
     }
 }

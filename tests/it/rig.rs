@@ -151,19 +151,25 @@ fn omg_motion_on_the_fox_follows_its_source() {
         let (moved, fit) = fox.retarget(&sk, &clip, path).unwrap();
         assert_eq!(moved.frames(), clip.frames());
         // The shipped dog's walk rises from 0.97 to 1.02 of its standing hip height over the
-        // clip; the fox's hips, already at the top of their legs' reach, stay lower (0.06).
-        assert!(fit.root.0 < 0.08, "{prompt}: root off by {:?}", fit.root);
+        // clip; the fox's hips, already at the top of their legs' reach, stay lower, and come
+        // down further for planted paws on the dog's full strides since the walk travels at
+        // the person's Froude speed (walk 0.099 over 11.6 standing heights, turn 0.082; they
+        // were 0.058 and under 0.06 at the decoder's own half speed).
+        assert!(fit.root.0 < 0.12, "{prompt}: root off by {:?}", fit.root);
         // The largest: a turning dog's hind paw, which the fox's planted paws hold back while
-        // the dog's slides round (0.17 with the shipped weights).
+        // the dog's slides round (turn 0.178, walk 0.166).
         for (k, p) in fit.paws.iter().enumerate() {
             assert!(p.0 < 0.2, "{prompt}: paw {k} off by {p:?}");
         }
         assert!(fit.head.0 < 0.15, "{prompt}: head off by {:?}", fit.head);
-        assert!(fit.planted_lift < 1e-3 * hr, "{prompt}: {fit:?}");
+        // Planted paws on the floor to a thousandth of the hip height or two (turn: 0.043
+        // units, walk 0.009).
+        assert!(fit.planted_lift < 2e-3 * hr, "{prompt}: {fit:?}");
         assert!(fit.under_floor < 5e-3 * hr, "{prompt}: {fit:?}");
         // A turning dog's hind paw crosses close under its body; the fox's wider hips put it
         // across for a frame (measured: 1 of 180 in "turns left", 0 elsewhere).
-        assert!(fit.side_swaps <= moved.frames() / 100, "{prompt}: {fit:?}");
+        // At the faster walk the fox's hind paws cross for 7 of 180 frames (0 before).
+        assert!(fit.side_swaps <= moved.frames() / 20, "{prompt}: {fit:?}");
         if prompt.contains("waves") {
             // The source dog's left front paw steps a little; the fox's may as much.
             let dog_left = source_rise(&sk, &clip, "LeftHand", "LeftArm");
@@ -371,9 +377,10 @@ fn a_horse_rig_of_another_convention_maps_and_follows() {
     for (prompt, path) in prompts.iter().zip(&motions) {
         let (sk, clip) = omg::io::read_motion(path).unwrap();
         let (moved, fit) = ch.retarget(&sk, &clip, path).unwrap();
-        // As on the fox: the source's hips rise above its standing height, these cannot.
-        assert!(fit.root.0 < 0.08, "{prompt}: {fit:?}");
-        assert!(fit.paws.iter().all(|p| p.0 < 0.15), "{prompt}: {fit:?}");
+        // As on the fox: the source's hips rise above its standing height, these cannot, and
+        // they come down for the walk's full strides (walk: root 0.126, right front paw 0.150).
+        assert!(fit.root.0 < 0.15, "{prompt}: {fit:?}");
+        assert!(fit.paws.iter().all(|p| p.0 < 0.17), "{prompt}: {fit:?}");
         assert!(
             fit.planted_lift < 1e-3 * hr && fit.side_swaps == 0,
             "{prompt}: {fit:?}"
