@@ -28,24 +28,38 @@ pub const GAIN: f64 = 5.0;
 /// Largest drop, as a fraction of that head height (a grazing head near the ground).
 pub const MAX_DROP: f64 = 0.5;
 
+/// The deepest drop, as a fraction of the animal's head height at rest, when the prompt itself
+/// asks for the head to go down ("bows its head", "sniffs the ground"): a person's bow drops
+/// their head 6–11 % of their height, and a shallow one at [`GAIN`] left a horse's or a deer's
+/// head at 0.8–0.96 of its height, where a person reading the prompt expects it well down.
+pub const BOW: f64 = 0.45;
+
 /// The animal's head drops (metres, per frame) for source head heights `source` (÷ the
 /// source's standing height): below the upright level (the source's 90th percentile), beyond
 /// [`THRESHOLD`], times [`GAIN`], at most [`MAX_DROP`], of `head_height` (the animal's head
-/// height at rest, metres).
-pub fn drops(source: &[f32], head_height: f64) -> Vec<f64> {
+/// height at rest, metres). When `bow` (the prompt asks for the head to go down) and the source
+/// does drop its head, the drops are scaled up so the deepest reaches [`BOW`] of `head_height`,
+/// keeping their timing.
+pub fn drops(source: &[f32], head_height: f64, bow: bool) -> Vec<f64> {
     if source.is_empty() {
         return Vec::new();
     }
     let mut sorted: Vec<f64> = source.iter().map(|&h| h as f64).collect();
     sorted.sort_by(f64::total_cmp);
     let upright = sorted[(sorted.len() - 1) * 9 / 10];
-    source
+    let mut out: Vec<f64> = source
         .iter()
         .map(|&h| {
             let drop = upright - h as f64 - THRESHOLD;
             (GAIN * drop.max(0.0)).min(MAX_DROP) * head_height
         })
-        .collect()
+        .collect();
+    let deepest = out.iter().copied().fold(0.0, f64::max);
+    if bow && deepest > 0.0 && deepest < BOW * head_height {
+        let k = BOW * head_height / deepest;
+        out.iter_mut().for_each(|d| *d *= k);
+    }
+    out
 }
 
 /// `clip` with the head lowered by `drops` (metres per frame; frames past its end keep its
@@ -160,10 +174,20 @@ mod tests {
         let src: Vec<f32> = (0..40)
             .map(|f| if (15..25).contains(&f) { 1.3 } else { 1.7 })
             .collect();
-        let d = drops(&src, 0.5);
+        let d = drops(&src, 0.5, false);
         assert_eq!(d[0], 0.0);
         let want = (GAIN * (0.4 - THRESHOLD)).min(MAX_DROP) * 0.5;
         assert!((d[20] - want).abs() < 1e-6, "{} (want {want})", d[20]);
+        // A shallow bow (0.06 of the person's height) under a prompt that asks for one goes
+        // down to BOW of the head height, its timing kept; without a bow in the source, none.
+        let shallow: Vec<f32> = (0..40)
+            .map(|f| if (15..25).contains(&f) { 1.64 } else { 1.7 })
+            .collect();
+        let (plain, asked) = (drops(&shallow, 0.5, false), drops(&shallow, 0.5, true));
+        assert!(plain[20] > 0.0 && plain[20] < BOW * 0.5);
+        assert!((asked[20] - BOW * 0.5).abs() < 1e-9 && asked[0] == 0.0);
+        assert!(drops(&[1.7; 40], 0.5, true).iter().all(|&d| d == 0.0));
+        assert_eq!(drops(&src, 0.5, true), d, "a deep bow needs no help");
         for name in ["dog", "horse", "goat"] {
             let skeleton = species::find(name).unwrap().skeleton().unwrap();
             let root = skeleton.joints()[0].offset;

@@ -40,6 +40,7 @@ use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
 use crate::motion::{mirror, Clip, Skeleton};
 use crate::species::{shoulder_height, Species};
+use crate::text::cues::{cues, Action};
 use crate::text::prompt;
 
 use crate::motion::skeleton::PRIMAL_SLOTS;
@@ -214,7 +215,8 @@ pub fn generate(
     if source.mirrored() {
         clip = mirror::mirror(&skeleton, &clip)?;
     }
-    let clip = transfer.apply(ck, &skeleton, &clip, frames)?;
+    let bow = cues(&req.prompt).has(Action::HeadDown);
+    let clip = transfer.apply(ck, &skeleton, &clip, frames, bow)?;
     let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     let mut clip = post::ground(&skeleton, &clip);
@@ -377,13 +379,15 @@ enum Transfer {
 }
 
 impl Transfer {
-    /// `clip` (the first `frames` decoded frames on `skeleton`) with the transfer applied.
+    /// `clip` (the first `frames` decoded frames on `skeleton`) with the transfer applied;
+    /// `bow`: the prompt asks for the head to go down (see [`head::drops`]).
     fn apply(
         self,
         ck: &Checkpoint,
         skeleton: &Skeleton,
         clip: &Clip,
         frames: usize,
+        bow: bool,
     ) -> Result<Clip> {
         let nonempty = |t: Option<Vec<[f32; 4]>>| t.filter(|t| !t.is_empty());
         match self {
@@ -404,7 +408,7 @@ impl Transfer {
                 }
                 if let Some(source) = heads.filter(|h| !h.is_empty()) {
                     let n = source.len().min(frames);
-                    let drops = head::drops(&source[..n], head::rest_height(skeleton));
+                    let drops = head::drops(&source[..n], head::rest_height(skeleton), bow);
                     clip = head::lower(skeleton, &clip, &drops)?;
                 }
                 match nonempty(track) {

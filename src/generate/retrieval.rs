@@ -45,6 +45,23 @@ pub const SIDESTEP: f32 = 0.2;
 /// Rise of a limb end (÷ standing height) over which a window shows a raised or kicking side.
 pub const LIMB_RISE: f32 = 0.3;
 
+/// Travel backward along its first heading (÷ its median root height) a window must show for
+/// its caption's "backs up" to count (the semantic suite's bar for walking backwards): the dog
+/// captures captioned so mostly step back a little (0.2–0.3 standing heights over 6 s) and then
+/// stand or turn, where a person's walk back covers several.
+pub const BACKSTEP: f32 = 1.0;
+
+/// Height of both front limb ends over the lower hind one (÷ standing height) a window must show
+/// for its caption's "rears up" to count (the semantic suite asks 0.4 of shoulder height).
+pub const REAR_RISE: f32 = 0.4;
+
+/// Frames (20 fps) the rise of [`REAR_RISE`] must last: 0.3 s.
+pub const REAR_FRAMES: usize = 6;
+
+/// The actions whose captions [`Library::rank`] holds to the window's motion
+/// ([`Library::shows`]).
+pub const SHOWN: [Action; 2] = [Action::Backward, Action::Rear];
+
 /// What a library is searched with: the prompt's human version as embedded, and its action cues.
 #[derive(Clone, Copy, Debug)]
 pub struct Query<'a> {
@@ -180,13 +197,24 @@ impl Library {
             .enumerate()
             .filter_map(|(i, e)| {
                 let short = frames.saturating_sub(e.frames) as f32 / frames.max(1) as f32;
+                // A window whose motion does not show what the prompt asks and its caption
+                // says (backing up, rearing) ranks as one whose caption misses it.
+                let unshown: Vec<Action> = SHOWN
+                    .into_iter()
+                    .filter(|&a| query.cues.has(a) && self.shows(i, a) == Some(false))
+                    .collect();
                 e.rows
                     .iter()
                     .zip(&e.captions)
                     .zip(&self.cues[i])
                     .map(|((&r, caption), c)| {
                         let similarity = self.similarity(r, query.embedding);
-                        let (score, fit, mirrored) = query.score(similarity, c);
+                        let (mut score, fit, mirrored) = query.score(similarity, c);
+                        for &a in &unshown {
+                            if c.has(a) {
+                                score -= AGREE + MISS;
+                            }
+                        }
                         Match {
                             entry: i,
                             caption: caption.clone(),
@@ -253,6 +281,39 @@ impl Library {
             };
         }
         None
+    }
+
+    /// Whether entry `i`'s motion shows action `a` as a caption may say, for the actions a
+    /// window's tracks can tell: [`Action::Backward`], travel of at least [`BACKSTEP`] median
+    /// root heights behind its first heading by its end; [`Action::Rear`], both front limb ends
+    /// [`REAR_RISE`] standing heights over the lower hind one for [`REAR_FRAMES`] frames on end.
+    /// `None` for other actions, or when the library keeps no track for the entry.
+    pub fn shows(&self, i: usize, a: Action) -> Option<bool> {
+        match a {
+            Action::Backward => {
+                let t = self.track(i, 0).filter(|t| t.len() > 1)?;
+                let (a, b) = (t[0], t[t.len() - 1]);
+                let mut heights: Vec<f32> = t.iter().map(|r| r[3]).collect();
+                heights.sort_by(f32::total_cmp);
+                let height = heights[heights.len() / 2].max(1e-3);
+                // Facing (sin h, cos h) in x, z.
+                let forward = (b[0] - a[0]) * a[2].sin() + (b[1] - a[1]) * a[2].cos();
+                Some(forward <= -BACKSTEP * height)
+            }
+            Action::Rear => {
+                // Over the lower hind limb end rather than the floor: some captures stand on a
+                // raised floor, where a paw's height above y = 0 says little.
+                let limbs = self.limbs(i, 0).filter(|l| !l.is_empty())?;
+                let mut run = 0;
+                let longest = limbs.iter().fold(0, |best, r| {
+                    let up = r[2].min(r[3]) - r[0].min(r[1]) >= REAR_RISE;
+                    run = if up { run + 1 } else { 0 };
+                    best.max(run)
+                });
+                Some(longest >= REAR_FRAMES)
+            }
+            _ => None,
+        }
     }
 
     fn similarity(&self, row: usize, query: &[f32]) -> f32 {
@@ -334,6 +395,76 @@ mod tests {
             .collect();
         assert_eq!(lib.motion_side(0, &cues("kicks")), Some(Side::Right));
         assert_eq!(lib.motion_side(0, &cues("raises a hand")), Some(Side::Left));
+    }
+
+    #[test]
+    fn a_window_backs_up_only_if_its_track_goes_back_far_enough() {
+        // Three 40-frame windows facing −X (heading −π/2), root 0.5 m up: one backs 1 m (+X),
+        // one 0.1 m, one walks 1 m ahead; a fourth keeps no track.
+        let mut lib = library(&[(0.9, 40), (0.9, 40), (0.9, 40), (0.9, 40)]);
+        let h = -std::f32::consts::FRAC_PI_2;
+        for (k, back) in [1.0f32, 0.1, -1.0].into_iter().enumerate() {
+            lib.entries[k].track = Some(40 * k);
+            lib.tracks
+                .extend((0..40).flat_map(|f| [back * f as f32 / 39.0, 0.0, h, 0.5]));
+        }
+        let back = |i| lib.shows(i, Action::Backward);
+        assert_eq!(
+            [back(0), back(1), back(2), back(3)],
+            [Some(true), Some(false), Some(false), None]
+        );
+        assert_eq!(lib.shows(0, Action::Walk), None);
+        // Asked to back up, the window that only steps back ranks below the one that backs,
+        // though its caption fits better, and below a plain walk; the one without a track is
+        // taken at its word.
+        for (e, caption) in
+            lib.entries
+                .iter_mut()
+                .zip(["backs up", "backs up", "walks", "walks backwards"])
+        {
+            e.captions = vec![caption.into()];
+        }
+        lib.cues = lib
+            .entries
+            .iter()
+            .map(|e| vec![cues(&e.captions[0])])
+            .collect();
+        lib.embeddings = vec![0.8, 0.6, 0.95, 0.31, 0.9, 0.44, 0.7, 0.71];
+        let order: Vec<usize> = lib
+            .rank(&Query::new(&[1.0, 0.0], "a dog backs up"), 40)
+            .iter()
+            .map(|m| m.entry)
+            .collect();
+        assert_eq!(order, [0, 2, 3, 1]);
+    }
+
+    #[test]
+    fn a_window_rears_only_if_both_front_paws_stay_up_long_enough() {
+        // Window 0 lifts both front paws 0.5 over the hind ones for 8 frames; window 1 for 4;
+        // window 2 one paw; window 3 stands on a floor 1.9 up, its front paws 0.4 lower for its
+        // first frames.
+        let mut lib = library(&[(0.9, 20), (0.9, 20), (0.9, 20), (0.9, 20)]);
+        for (k, (frames, both)) in [(8, true), (4, true), (8, false)].into_iter().enumerate() {
+            lib.entries[k].track = Some(20 * k);
+            lib.limbs.extend((0..20).flat_map(|f| {
+                let up = if (5..5 + frames).contains(&f) {
+                    0.55
+                } else {
+                    0.05
+                };
+                [0.05, 0.05, up, if both { up } else { 0.05 }]
+            }));
+        }
+        lib.entries[3].track = Some(60);
+        lib.limbs.extend((0..20).flat_map(|f| {
+            let front = if f < 3 { 1.45 } else { 1.86 };
+            [1.94, 1.96, front, front]
+        }));
+        let rear = |i| lib.shows(i, Action::Rear);
+        assert_eq!(
+            [rear(0), rear(1), rear(2), rear(3)],
+            [Some(true), Some(false), Some(false), Some(false)]
+        );
     }
 
     #[test]
