@@ -22,6 +22,10 @@ pub struct TrainArgs {
     /// Continue from the checkpoint in this folder (bit for bit).
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// Fine-tune: start from the weights of the checkpoint in this folder (a run's or a shipped
+    /// one, e.g. models/default) with a fresh optimizer and this config.
+    #[arg(long, conflicts_with = "resume")]
+    init: Option<PathBuf>,
     /// Override the seed.
     #[arg(long)]
     seed: Option<u64>,
@@ -101,7 +105,11 @@ fn train_run(cfg: &TrainConfig, args: &TrainArgs) -> anyhow::Result<()> {
     let summary = train::run(
         cfg,
         &args.out,
-        args.resume.as_deref(),
+        match (&args.resume, &args.init) {
+            (Some(dir), _) => train::Start::Resume(dir),
+            (None, Some(dir)) => train::Start::Init(dir),
+            (None, None) => train::Start::Fresh,
+        },
         args.text_model.as_deref(),
         &mut report,
     )?;

@@ -109,6 +109,31 @@ pub fn save(
     write_atomic(&dir.join("loss.svg"), plot(log).as_bytes())
 }
 
+/// Sets the optimizer's variables to the exported weights (`model.safetensors`) of the checkpoint
+/// in `dir`, for a fine-tune ([`super::Start::Init`]); every variable must be there with its
+/// shape.
+pub fn init(dir: &Path, adam: &Adam) -> Result<()> {
+    let path = dir.join("model.safetensors");
+    let weights = load_tensors(&path)?;
+    for (name, var) in adam.vars() {
+        let w = weights
+            .get(name)
+            .ok_or_else(|| Error::invalid(&path, format!("has no weight '{name}'")))?;
+        if w.dims() != var.dims() {
+            return Err(Error::invalid(
+                &path,
+                format!(
+                    "weight '{name}' has shape {:?} where this config's network has {:?}",
+                    w.dims(),
+                    var.dims()
+                ),
+            ));
+        }
+        var.set(w).map_err(ce)?;
+    }
+    Ok(())
+}
+
 /// Restores a checkpoint into the optimizer's variables, its moments and the EMA.
 pub fn load(
     dir: &Path,

@@ -183,12 +183,26 @@ pub struct Summary {
     pub interrupted: bool,
 }
 
-/// Trains `cfg` into `out`, optionally resuming from the checkpoint in `resume`. `report` is
-/// called with each log line.
+/// Where a training run starts.
+#[derive(Clone, Copy, Debug)]
+pub enum Start<'a> {
+    /// From the config's seeded initialisation.
+    Fresh,
+    /// Continuing the run whose checkpoint is in this folder, bit for bit (its config, but for
+    /// the steps, must be this one).
+    Resume(&'a Path),
+    /// A fine-tune: the weights of the checkpoint in this folder (its `model.safetensors`, what
+    /// generation loads; a shipped checkpoint keeps only those), a fresh optimizer and sampler,
+    /// and this config, which may differ from the one it was trained with as long as the
+    /// network's shapes agree.
+    Init(&'a Path),
+}
+
+/// Trains `cfg` into `out` from `start`. `report` is called with each log line.
 pub fn run(
     cfg: &TrainConfig,
     out: &Path,
-    resume: Option<&Path>,
+    start: Start,
     text_model: Option<&Path>,
     report: &mut dyn FnMut(&LogLine, usize),
 ) -> Result<Summary> {
@@ -207,13 +221,16 @@ pub fn run(
         weight_decay: cfg.weight_decay,
     };
     let mut adam = Adam::new(sorted_vars(&varmap), adam_cfg).map_err(ce)?;
+    if let Start::Init(dir) = start {
+        checkpoint::init(dir, &adam)?;
+    }
     let mut ema: HashMap<String, Tensor> = HashMap::new();
     for (name, var) in adam.vars() {
         ema.insert(name.clone(), var.as_tensor().copy().map_err(ce)?);
     }
     let mut rng = Rng(cfg.seed ^ 0x5eed);
     let mut log: Vec<LogLine> = Vec::new();
-    if let Some(dir) = resume {
+    if let Start::Resume(dir) = start {
         let state = checkpoint::load(dir, cfg, &mut adam, &mut ema)?;
         rng = state.rng;
         log = state.log;

@@ -88,6 +88,72 @@ fn smoke_training_is_deterministic_and_resumes_bit_for_bit() {
 }
 
 #[test]
+fn init_fine_tunes_from_a_checkpoint_under_another_config() {
+    let Some(data) = data_dir() else { return };
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let ds = dir.path().join("ds");
+    build_dataset(&data, &ds, 2);
+    let write = |name: &str, extra: &str| {
+        let path = dir.path().join(name);
+        let head = format!("preset = \"smoke\"\ndataset = {ds:?}\nsteps = 4\n");
+        std::fs::write(&path, head + extra).unwrap();
+        path
+    };
+    let (a, b, c) = (
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("c"),
+    );
+    let run = train(&write("a.toml", ""), &a, &[]);
+    assert!(run.status.success(), "{}", text(&run));
+    // Another crop, seed and a learning rate too small to move the weights: the fine-tune's
+    // exported weights are the start's, where a fresh run of the same config (another seed, so
+    // another initialisation) is elsewhere.
+    let tiny = write("tiny.toml", "crop_frames = 40\nseed = 8\nlr = 1e-12\n");
+    let run = train(&tiny, &b, &["--init", a.to_str().unwrap()]);
+    assert!(run.status.success(), "{}", text(&run));
+    let run = train(&tiny, &c, &[]);
+    assert!(run.status.success(), "{}", text(&run));
+    let load = |d: &Path| {
+        candle_core::safetensors::load(d.join("model.safetensors"), &candle_core::Device::Cpu)
+            .unwrap()
+    };
+    let (wa, wb, wc) = (load(&a), load(&b), load(&c));
+    let gap = |x: &candle_core::Tensor, y: &candle_core::Tensor| -> f32 {
+        (x - y)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar()
+            .unwrap()
+    };
+    let (mut near, mut far) = (0f32, 0f32);
+    for (name, w) in &wa {
+        near = near.max(gap(w, &wb[name]));
+        far = far.max(gap(w, &wc[name]));
+    }
+    assert!(near < 1e-5 && far > 1e-2, "init {near}, fresh {far}");
+    // A network of another shape is refused, naming the weight.
+    let wide = write("wide.toml", "[model]\nlatent_dim = 24\n");
+    let run = train(
+        &wide,
+        &dir.path().join("d"),
+        &["--init", a.to_str().unwrap()],
+    );
+    assert_eq!(run.status.code(), Some(2), "{}", text(&run));
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains("model.safetensors") && err.contains("has shape"),
+        "{err}"
+    );
+}
+
+#[test]
 fn bad_training_configs_fail_before_training() {
     let dir = scratch();
     let cfg = dir.path().join("bad.toml");
