@@ -2,7 +2,7 @@
 //! same seed gives the same weights, `--resume` continues bit for bit, and bad configs fail before
 //! training. Needs the real data and the text model (skipped with a reason otherwise).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::util::{build_dataset, data_dir, have_text_model, omg, scratch, text};
 
@@ -18,15 +18,24 @@ fn train(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     omg(&args)
 }
 
-#[test]
-fn smoke_training_is_deterministic_and_resumes_bit_for_bit() {
-    let Some(data) = data_dir() else { return };
+/// A scratch folder holding a two-clip dataset of the real data at the returned path, or `None`
+/// without the data or the text model (the helpers print why).
+fn smoke_dataset() -> Option<(tempfile::TempDir, PathBuf)> {
+    let data = data_dir()?;
     if !have_text_model() {
-        return;
+        return None;
     }
     let dir = scratch();
     let ds = dir.path().join("ds");
     build_dataset(&data, &ds, 2);
+    Some((dir, ds))
+}
+
+#[test]
+fn smoke_training_is_deterministic_and_resumes_bit_for_bit() {
+    let Some((dir, ds)) = smoke_dataset() else {
+        return;
+    };
     let config = dir.path().join("smoke.toml");
     std::fs::write(
         &config,
@@ -89,13 +98,9 @@ fn smoke_training_is_deterministic_and_resumes_bit_for_bit() {
 
 #[test]
 fn init_fine_tunes_from_a_checkpoint_under_another_config() {
-    let Some(data) = data_dir() else { return };
-    if !have_text_model() {
+    let Some((dir, ds)) = smoke_dataset() else {
         return;
-    }
-    let dir = scratch();
-    let ds = dir.path().join("ds");
-    build_dataset(&data, &ds, 2);
+    };
     let write = |name: &str, extra: &str| {
         let path = dir.path().join(name);
         let head = format!("preset = \"smoke\"\ndataset = {ds:?}\nsteps = 4\n");
