@@ -201,7 +201,8 @@ impl Library {
                 // says (backing up, rearing) ranks as one whose caption misses it.
                 let unshown: Vec<Action> = SHOWN
                     .into_iter()
-                    .filter(|&a| query.cues.has(a) && self.shows(i, a) == Some(false))
+                    .filter(|&a| query.cues.has(a) && self.cues[i].iter().any(|c| c.has(a)))
+                    .filter(|&a| self.shows(i, a) == Some(false))
                     .collect();
                 e.rows
                     .iter()

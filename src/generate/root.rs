@@ -70,21 +70,19 @@ fn follow(
     // The source's path turned from its first heading onto the clip's.
     let turn = DQuat::from_rotation_y(a0 - s0);
     let xz = |r: &[f32; 4]| DVec3::new(r[0] as f64, 0.0, r[1] as f64);
-    let positions = (0..frames)
-        .map(|f| {
-            let r = &source[f.min(source.len() - 1)];
-            let yaw = (r[2] as f64 - s0) - (own[f][2] as f64 - a0);
-            let q = DQuat::from_rotation_y(yaw);
-            rotations[f * joints] = (q * rotations[f * joints]).normalize();
-            let at = start + turn * (xz(r) - xz(first)) * scale;
-            let y = if heights {
-                r[3] as f64 * scale
-            } else {
-                root[f].y
-            };
-            DVec3::new(at.x, y, at.z)
-        })
-        .collect();
+    let mut positions = Vec::with_capacity(frames);
+    for f in 0..frames {
+        let r = &source[f.min(source.len() - 1)];
+        let yaw = (r[2] as f64 - s0) - (own[f][2] as f64 - a0);
+        rotations[f * joints] = (DQuat::from_rotation_y(yaw) * rotations[f * joints]).normalize();
+        let at = start + turn * (xz(r) - xz(first)) * scale;
+        let y = if heights {
+            r[3] as f64 * scale
+        } else {
+            root[f].y
+        };
+        positions.push(DVec3::new(at.x, y, at.z));
+    }
     Clip::new(clip.fps(), joints, positions, rotations)
 }
 
