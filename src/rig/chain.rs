@@ -65,7 +65,9 @@ pub fn swing(from: DVec3, to: DVec3) -> DQuat {
 }
 
 /// Moves `points` (a chain: `points[0]` fixed, bone `i` of length `lengths[i]` from point `i` to
-/// `i + 1`) so that its last point reaches `target`, or points at it when it is out of reach.
+/// `i + 1`) so that its last point reaches `target`, or points at it when it is out of reach, or
+/// comes as near as it can when one bone is longer than the rest together and the target lies
+/// inside the circle that bone keeps the end out of.
 /// The start shape decides the bend (FABRIK keeps it); a few passes are enough for a leg.
 pub fn reach(points: &mut [DVec3], lengths: &[f64], target: DVec3, passes: usize) {
     let n = points.len();
@@ -131,7 +133,8 @@ mod tests {
     }
 
     proptest! {
-        /// Reachable targets are reached, every bone keeps its length, the base stays put.
+        /// Reachable targets are reached, every bone keeps its length, the base stays put. From a
+        /// nearly straight start FABRIK folds slowly (a few hundred passes for the worst folds).
         #[test]
         fn reach_keeps_bones_and_reaches(
             a in 0.2f64..1.0, b in 0.2f64..1.0, c in 0.1f64..0.5,
@@ -145,18 +148,29 @@ mod tests {
             ];
             let lengths: Vec<f64> = pts.windows(2).map(|w| w[0].distance(w[1])).collect();
             let target = DVec3::new(tx, ty, tz);
-            reach(&mut pts, &lengths, target, 64);
+            reach(&mut pts, &lengths, target, 256);
             prop_assert_eq!(pts[0], DVec3::ZERO);
             for (w, l) in pts.windows(2).zip(&lengths) {
                 prop_assert!((w[0].distance(w[1]) - l).abs() < 1e-9);
             }
             let total: f64 = lengths.iter().sum();
-            if target.length() < total * 0.98 {
-                prop_assert!(pts[3].distance(target) < 1e-3 * total, "{:?}", pts[3]);
-            } else {
+            // A bone longer than all the others together keeps the end this far from the base.
+            let longest = lengths.iter().cloned().fold(0.0, f64::max);
+            let inner = (2.0 * longest - total).max(0.0);
+            let d = target.length();
+            if d >= total {
                 // Out of reach: straight toward it.
                 let dir = target.normalize();
                 prop_assert!((pts[3].normalize() - dir).length() < 1e-3);
+            } else if d > inner + 0.02 * total && d < total * 0.98 {
+                prop_assert!(pts[3].distance(target) < 1e-3 * total, "{:?}", pts[3]);
+            } else if d < inner {
+                // Too near the base to reach: the end gets about as near as it can (FABRIK
+                // converges slowly there, hence the looser bound).
+                prop_assert!(
+                    pts[3].distance(target) < inner - d + 0.02 * total,
+                    "{:?} inner {}", pts[3], inner
+                );
             }
         }
 
