@@ -1,8 +1,9 @@
 //! Training step time of the `default` and `paper` networks on synthetic batches (the dog and
 //! Bandai skeletons, windows of the preset's crop length): the fused layers against the composed
 //! reference of candle primitives in the same run, the split of a fused step into forward,
-//! backward and Adam, and the time per block of the network. Then the inference time of encode
-//! + D_t + decode for one 196-frame clip, both ways.
+//! backward and Adam, and the time per block of the network. Then the inference time of
+//! encoding, D_t and decoding one 196-frame clip, both ways, in inference mode and keeping the
+//! activations, and by block.
 //!
 //! Run: `cargo bench --bench model [-- default|paper] [8|32|16] [fused]` (a preset, a batch size;
 //! `fused`: skip the reference, to profile); `RAYON_NUM_THREADS=1` for one core. The
@@ -13,6 +14,7 @@ use std::time::Instant;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 
+use omg::model::fused::inference;
 use omg::model::layers::composed;
 use omg::model::network::{Batch, Network};
 use omg::model::profile::{self, Block};
@@ -183,10 +185,11 @@ fn main() {
                     .collect(),
             )
         };
-        let fast = time(&infer);
+        let fast = inference(|| time(&infer));
+        let kept = time(&infer);
         let versus = match reference {
             true => {
-                let slow = composed(|| time(&infer));
+                let slow = composed(|| inference(|| time(&infer)));
                 format!(
                     "composed reference {:.1} ms: {:.2}× faster",
                     slow * 1e3,
@@ -196,8 +199,23 @@ fn main() {
             false => "composed reference not run".into(),
         };
         println!(
-            "{preset} inference, one 196-frame clip: {:.1} ms; {versus}",
-            fast * 1e3
+            "{preset} inference, one 196-frame clip: {:.1} ms (keeping activations for a \
+             backward pass: {:.1} ms); {versus}",
+            fast * 1e3,
+            kept * 1e3
         );
+        // Where an inference goes: the profile of 7 more runs.
+        profile::take();
+        profile::enable(true);
+        inference(|| (0..7).for_each(|_| infer()));
+        profile::enable(false);
+        for (block, f, _) in profile::take() {
+            let ms = f / 7.0 * 1e3;
+            println!(
+                "  {:<18} {ms:>10.1} {:>6.1}%",
+                block.name(),
+                ms / (fast * 1e3) * 100.0
+            );
+        }
     }
 }

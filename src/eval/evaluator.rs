@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ce;
 use crate::error::{Error, Result};
+use crate::model::fused;
 use crate::model::layers::{AttentionMask, Transformer};
 use crate::model::weights::{init_vars, set_weights, sorted_vars};
 use crate::rng::Rng;
@@ -116,7 +117,7 @@ impl Evaluator {
 
     /// Unit motion embeddings `(n, EMBED)` of motions (each cut to [`MAX_FRAMES`]).
     pub fn embed_motions(&self, motions: &[&[[f32; DIM]]]) -> Result<Tensor> {
-        self.motion_tensor(motions).map_err(ce)
+        fused::inference(|| self.motion_tensor(motions)).map_err(ce)
     }
 
     fn motion_tensor(&self, motions: &[&[[f32; DIM]]]) -> candle_core::Result<Tensor> {

@@ -38,6 +38,7 @@ use crate::data::{canonical, tracks};
 use crate::error::ce;
 use crate::error::{Error, Result};
 use crate::model::autoencoder::POOL;
+use crate::model::fused;
 use crate::motion::{mirror, Clip, Skeleton};
 use crate::species::{shoulder_height, Species};
 use crate::text::cues::{cues, Action};
@@ -149,8 +150,17 @@ pub fn check(seconds: f64, fps: f64) -> Result<()> {
 }
 
 /// Generates `req` with `ck`; `animal_text` and `human_text` are the embeddings of
-/// [`texts`]' two strings.
+/// [`texts`]' two strings. The network runs in [`fused::inference`] mode.
 pub fn generate(
+    ck: &Checkpoint,
+    req: &Request,
+    animal_text: &[f32],
+    human_text: &[f32],
+) -> Result<Generated> {
+    fused::inference(|| generate_in(ck, req, animal_text, human_text))
+}
+
+fn generate_in(
     ck: &Checkpoint,
     req: &Request,
     animal_text: &[f32],

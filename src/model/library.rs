@@ -32,6 +32,7 @@ use candle_core::Tensor;
 
 use super::autoencoder::POOL;
 use super::features::{normalised, offsets_of};
+use super::fused;
 use super::network::Network;
 use crate::motion::skeleton::PRIMAL_SLOTS;
 
@@ -116,7 +117,7 @@ pub fn write(
             mask[..w.len].iter_mut().for_each(|m| *m = 1.0);
             let xt = Tensor::from_vec(x, (1, t, slots, 6), dev).map_err(ce)?;
             let mt = Tensor::from_vec(mask, (1, t), dev).map_err(ce)?;
-            let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;
+            let (z, _) = fused::inference(|| ae.encode(&xt, &c, &mt)).map_err(ce)?;
             let z: Vec<f32> = z.flatten_all().and_then(|z| z.to_vec1()).map_err(ce)?;
             let rows: Vec<usize> = (texts.len()..texts.len() + w.captions.len()).collect();
             let track = roots.len() / 4;

@@ -10,6 +10,7 @@ use crate::data::canonical;
 use crate::data::split::Split;
 use crate::data::store::{Dataset, DomainKind};
 use crate::error::{ce, Error, Result};
+use crate::model::fused;
 use crate::model::network::Network;
 use crate::motion::fk;
 
@@ -111,8 +112,11 @@ pub fn reconstruction_cm(
         mask[..clip.frames()].iter_mut().for_each(|m| *m = 1.0);
         let xt = Tensor::from_vec(x, (1, t, slots, 6), dev).map_err(ce)?;
         let mt = Tensor::from_vec(mask, (1, t), dev).map_err(ce)?;
-        let (z, _) = ae.encode(&xt, &c, &mt).map_err(ce)?;
-        let y = ae.decode(&z, &c, &mt).map_err(ce)?.squeeze(0).map_err(ce)?;
+        let y = fused::inference(|| {
+            let (z, _) = ae.encode(&xt, &c, &mt)?;
+            ae.decode(&z, &c, &mt)?.squeeze(0)
+        })
+        .map_err(ce)?;
         let y: Vec<Vec<Vec<f32>>> = y.to_vec3().map_err(ce)?;
         let rebuilt = unpack(&y[..clip.frames()], &d.mean, &d.std)?;
         let a = fk::positions(skeleton, &clip);

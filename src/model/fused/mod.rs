@@ -8,10 +8,12 @@
 //!   backward pass uses them, so candle sees one node (and accumulates one gradient) per stack
 //!   instead of about 60 per block.
 //! - [`forward_kinematics`]: all frames' joint chains in one pass.
+//! - [`inference`]: a scope in which they keep nothing for a backward pass.
 //!
 //! The model's layers choose these ops unless [`super::layers::composed`] asks for the reference
 //! built from candle's primitive ops, which the tests compare them with.
 
+use std::cell::Cell;
 use std::time::Instant;
 
 use candle_core::{bail, CpuStorage, CustomOp1, CustomOp3, Layout, Result, Shape, Storage, Tensor};
@@ -25,6 +27,26 @@ mod stack;
 
 pub use spread::spread;
 pub use stack::{transformer, StackShape};
+
+thread_local! {
+    static INFERENCE: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f` with the fused ops in inference mode on this thread: they keep no activations for a
+/// backward pass, and a transformer stack over many short sequences runs them through all its
+/// blocks a few at a time ([`super::kernels::stack`]). A backward pass through an op made here
+/// still works: it recomputes the activations.
+pub fn inference<R>(f: impl FnOnce() -> R) -> R {
+    let before = INFERENCE.with(|c| c.replace(true));
+    let out = f();
+    INFERENCE.with(|c| c.set(before));
+    out
+}
+
+/// Whether [`inference`] is in force on this thread.
+pub(crate) fn is_inference() -> bool {
+    INFERENCE.with(|c| c.get())
+}
 
 /// The contiguous `f32` data of a CPU storage.
 pub(crate) fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {

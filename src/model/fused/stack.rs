@@ -8,7 +8,7 @@ use candle_core::{bail, CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 use super::{slice, tensor, with_data};
 use crate::model::kernels::attention::{self, Mask};
 use crate::model::kernels::norm::{self, NormSaved};
-use crate::model::kernels::{add_into, dense};
+use crate::model::kernels::{self, add_into, dense};
 use crate::model::profile::{self, Block};
 
 /// Sizes of a transformer stack (see [`crate::model::layers::Transformer`]).
@@ -77,6 +77,11 @@ fn pair<'a>(d: &'a mut [&mut [f32]]) -> (&'a mut [f32], &'a mut [f32]) {
         _ => unreachable!("parameters come in weight, bias pairs"),
     }
 }
+
+/// Sequences from which [`StackOp::infer`] runs them a few at a time through all blocks (a
+/// clip's 196 frames of joint tokens do; one clip's frames in the temporal transformer do not,
+/// and keep the layer-wide kernels' spread over threads).
+const STACKED_SEQUENCES: usize = 16;
 
 /// Activations of one block kept for the backward pass.
 struct BlockSaved {
@@ -182,6 +187,22 @@ impl StackOp {
         (y, Saved { blocks, last })
     }
 
+    /// The forward pass of `x` `(rows × dim)` alone: many short sequences a few at a time
+    /// through every block ([`kernels::stack`]), fewer layer by layer over all rows.
+    fn infer(&self, x: &[f32], params: &[f32]) -> Vec<f32> {
+        let sh = self.attention_shape(x.len() / self.shape.dim);
+        if sh.batch < STACKED_SEQUENCES {
+            return self.run(x, params).0;
+        }
+        let p = kernels::stack::Params {
+            flat: split(params, &self.shape.param_lengths()),
+            layers: self.shape.layers,
+        };
+        let mut y = vec![0f32; x.len()];
+        kernels::stack::forward(x, &p, sh, &self.positions, &self.mask, &mut y);
+        y
+    }
+
     /// The backward pass: gradients of the input and of the flat parameters.
     fn back(&self, g: &[f32], params: &[f32], saved: &Saved) -> (Vec<f32>, Vec<f32>) {
         let d = self.shape.dim;
@@ -262,6 +283,9 @@ impl CustomOp2 for StackOp {
                 self.positions.len() / d
             );
         }
+        if super::is_inference() {
+            return Ok((CpuStorage::F32(self.infer(x, params)), l1.shape().clone()));
+        }
         let (y, saved) = self.run(x, params);
         *self.saved.lock().expect("saved activations") = Some(saved);
         Ok((CpuStorage::F32(y), l1.shape().clone()))
@@ -283,5 +307,73 @@ impl CustomOp2 for StackOp {
         let (dx, dp) = with_data(params, |ps| with_data(grad, |g| self.back(g, ps, &saved)))??;
         profile::backward(self.block, start);
         Ok((Some(tensor(dx, x)?), Some(tensor(dp, params)?)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{Device, Var};
+
+    fn values(len: usize, seed: usize) -> Vec<f32> {
+        (0..len)
+            .map(|k| (((k * 7919 + seed * 104_729) % 1000) as f32 / 500.0 - 1.0) * 0.5)
+            .collect()
+    }
+
+    /// Inference mode runs many short sequences through all blocks a few at a time; it must
+    /// give the layer-by-layer pass's output, and a backward pass through it still works.
+    #[test]
+    fn inference_mode_matches_the_layer_by_layer_pass() {
+        let dev = Device::Cpu;
+        for (tokens, causal) in [(23, false), (36, true)] {
+            let shape = StackShape {
+                dim: 16,
+                heads: 4,
+                layers: 2,
+            };
+            let batch = STACKED_SEQUENCES + 21;
+            let n: usize = shape.param_lengths().iter().sum();
+            let params = Var::from_vec(values(n, 1), n, &dev).unwrap();
+            let x = Tensor::from_vec(values(batch * tokens * 16, 2), (batch, tokens, 16), &dev)
+                .unwrap();
+            let positions = Arc::new(values(tokens * 16, 3));
+            let mut keys = vec![1f32; batch * tokens];
+            keys[5 * tokens + 3] = 0.0;
+            keys[(batch - 1) * tokens + tokens - 1] = 0.0;
+            let mask = Mask {
+                keys: Some(keys),
+                causal,
+            };
+            let run = || {
+                transformer(
+                    &x,
+                    params.as_tensor(),
+                    shape,
+                    positions.clone(),
+                    mask.clone(),
+                )
+                .unwrap()
+            };
+            let kept = run();
+            let fast = super::super::inference(run);
+            let (a, b): (Vec<f32>, Vec<f32>) = (
+                kept.flatten_all().unwrap().to_vec1().unwrap(),
+                fast.flatten_all().unwrap().to_vec1().unwrap(),
+            );
+            let worst = a
+                .iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f32::max);
+            assert!(worst < 1e-5, "{tokens} tokens: outputs differ by {worst}");
+            let g_kept = kept.sum_all().unwrap().backward().unwrap();
+            let g_fast = fast.sum_all().unwrap().backward().unwrap();
+            let (ga, gb): (Vec<f32>, Vec<f32>) = (
+                g_kept.get(params.as_tensor()).unwrap().to_vec1().unwrap(),
+                g_fast.get(params.as_tensor()).unwrap().to_vec1().unwrap(),
+            );
+            assert_eq!(ga, gb, "the recomputed backward pass is the same");
+        }
     }
 }

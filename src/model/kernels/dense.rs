@@ -24,17 +24,22 @@ fn view_mut(d: &mut [f32], rows: usize, cols: usize) -> ArrayViewMut2<'_, f32> {
 pub fn forward(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     let o = b.len();
     let i = w.len() / o;
-    let wt = view(w, o, i).reversed_axes();
     let rows = gemm_chunk(x.len() / i);
     y.par_chunks_mut(rows * o)
         .zip(x.par_chunks(rows * i))
-        .for_each(|(yc, xc)| {
-            let r = xc.len() / i;
-            for row in yc.chunks_mut(o) {
-                row.copy_from_slice(b);
-            }
-            general_mat_mul(1.0, &view(xc, r, i), &wt, 1.0, &mut view_mut(yc, r, o));
-        });
+        .for_each(|(yc, xc)| forward_serial(xc, w, b, yc));
+}
+
+/// [`forward`] on the calling thread alone.
+pub fn forward_serial(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+    let o = b.len();
+    let i = w.len() / o;
+    let r = x.len() / i;
+    for row in y.chunks_mut(o) {
+        row.copy_from_slice(b);
+    }
+    let wt = view(w, o, i).reversed_axes();
+    general_mat_mul(1.0, &view(x, r, i), &wt, 1.0, &mut view_mut(y, r, o));
 }
 
 /// `dx (r × i) = g (r × o) · w (o × i)`, overwritten.

@@ -11,11 +11,14 @@
 //! - [`norm`]: layer norm and GELU.
 //! - [`attention`]: multi-head scaled dot-product attention with key-padding and causal masks.
 //! - [`kinematics`]: forward kinematics of 6D rotations (the end-effector loss).
+//! - [`stack`]: a whole transformer stack's forward pass over many short sequences, for
+//!   inference.
 
 pub mod attention;
 pub mod dense;
 pub mod kinematics;
 pub mod norm;
+pub mod stack;
 
 /// Rows per parallel work item of a row-wise kernel over `rows` rows: about 16 items, 8 to 256
 /// rows each. Rows are independent, so this only spreads the work.

@@ -37,18 +37,34 @@ pub fn layer_norm(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) -> NormSaved {
                 .zip(rc.iter_mut())
                 .zip(xc.chunks(d))
             {
-                let mean = xr.iter().sum::<f32>() / d as f32;
-                let var = xr.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
-                let s = 1.0 / (var + EPS).sqrt();
-                *r = s;
-                for k in 0..d {
-                    let h = (xr[k] - mean) * s;
-                    hr[k] = h;
-                    yr[k] = h * w[k] + b[k];
-                }
+                *r = normalise(xr, w, b, yr, Some(hr));
             }
         });
     saved
+}
+
+/// One row of [`layer_norm`]: `y = x̂·w + b`, `x̂` into `xhat` when given; returns `1/σ`.
+#[inline]
+pub fn normalise(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32], xhat: Option<&mut [f32]>) -> f32 {
+    let d = w.len();
+    let mean = x.iter().sum::<f32>() / d as f32;
+    let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
+    let s = 1.0 / (var + EPS).sqrt();
+    match xhat {
+        Some(hr) => {
+            for k in 0..d {
+                let h = (x[k] - mean) * s;
+                hr[k] = h;
+                y[k] = h * w[k] + b[k];
+            }
+        }
+        None => {
+            for k in 0..d {
+                y[k] = (x[k] - mean) * s * w[k] + b[k];
+            }
+        }
+    }
+    s
 }
 
 /// Gradient of [`layer_norm`]: `dx` `(r × d)` overwritten from the output gradient `g`;
@@ -136,10 +152,16 @@ pub fn gelu(x: &[f32], y: &mut [f32]) {
         .zip(x.par_chunks(chunk))
         .for_each(|(yc, xc)| {
             for (y, &x) in yc.iter_mut().zip(xc) {
-                let (e, _) = erf_and_gauss(x * FRAC_1_SQRT_2);
-                *y = 0.5 * x * (1.0 + e);
+                *y = gelu_one(x);
             }
         });
+}
+
+/// [`gelu`] of one value.
+#[inline]
+pub fn gelu_one(x: f32) -> f32 {
+    let (e, _) = erf_and_gauss(x * FRAC_1_SQRT_2);
+    0.5 * x * (1.0 + e)
 }
 
 /// Gradient of [`gelu`] at `x`: `dx = g·(Φ(x) + x·φ(x))`, overwritten.
