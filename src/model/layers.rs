@@ -23,10 +23,7 @@ thread_local! {
 /// Runs `f` with every layer built on this thread taking the reference path of primitive
 /// candle ops instead of the fused ops (for tests and benchmarks that compare the two).
 pub fn composed<R>(f: impl FnOnce() -> R) -> R {
-    let before = COMPOSED.with(|c| c.replace(true));
-    let out = f();
-    COMPOSED.with(|c| c.set(before));
-    out
+    super::with_flag(&COMPOSED, f)
 }
 
 /// Whether [`composed`] is in force on this thread.

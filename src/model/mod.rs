@@ -28,7 +28,18 @@ pub mod synthetic;
 pub mod text_decoder;
 pub mod weights;
 
+use std::cell::Cell;
+use std::thread::LocalKey;
+
 use serde::{Deserialize, Serialize};
+
+/// Runs `f` with the thread-local `flag` set, and puts back what it was.
+fn with_flag<R>(flag: &'static LocalKey<Cell<bool>>, f: impl FnOnce() -> R) -> R {
+    let before = flag.with(|c| c.replace(true));
+    let out = f();
+    flag.with(|c| c.set(before));
+    out
+}
 
 /// The device networks are built on: the CPU (the fused kernels run on host memory). The one
 /// place it is chosen; everything else takes it from the network it feeds

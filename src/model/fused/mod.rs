@@ -37,10 +37,7 @@ thread_local! {
 /// blocks a few at a time ([`super::kernels::stack`]). A backward pass through an op made here
 /// still works: it recomputes the activations.
 pub fn inference<R>(f: impl FnOnce() -> R) -> R {
-    let before = INFERENCE.with(|c| c.replace(true));
-    let out = f();
-    INFERENCE.with(|c| c.set(before));
-    out
+    super::with_flag(&INFERENCE, f)
 }
 
 /// Whether [`inference`] is in force on this thread.

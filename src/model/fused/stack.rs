@@ -316,9 +316,7 @@ mod tests {
     use candle_core::{Device, Var};
 
     fn values(len: usize, seed: usize) -> Vec<f32> {
-        (0..len)
-            .map(|k| (((k * 7919 + seed * 104_729) % 1000) as f32 / 500.0 - 1.0) * 0.5)
-            .collect()
+        crate::model::kernels::test_values(len, seed, 0.5)
     }
 
     /// Inference mode runs many short sequences through all blocks a few at a time; it must

@@ -333,9 +333,7 @@ mod tests {
     use super::*;
 
     fn values(len: usize, seed: usize) -> Vec<f32> {
-        (0..len)
-            .map(|k| (((k * 7919 + seed * 104_729) % 1000) as f32 / 500.0 - 1.0) * 1.5)
-            .collect()
+        super::super::test_values(len, seed, 1.5)
     }
 
     /// Attention by the definition, one query at a time.

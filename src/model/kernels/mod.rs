@@ -67,6 +67,14 @@ pub fn exp(x: f32) -> f32 {
     }
 }
 
+/// `len` deterministic test values spread over `[−scale, scale)`, different for each `seed`.
+#[cfg(test)]
+pub(crate) fn test_values(len: usize, seed: usize, scale: f32) -> Vec<f32> {
+    (0..len)
+        .map(|k| (((k * 7919 + seed * 104_729) % 1000) as f32 / 500.0 - 1.0) * scale)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
