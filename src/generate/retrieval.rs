@@ -58,9 +58,14 @@ pub const REAR_RISE: f32 = 0.4;
 /// Frames (20 fps) the rise of [`REAR_RISE`] must last: 0.3 s.
 pub const REAR_FRAMES: usize = 6;
 
+/// Mean root speed over half-second spans, in median root heights per second, under which a
+/// window stands still: a hip a metre high moving 5 cm/s. Standing windows where the animal
+/// shuffles its feet and drifts go faster (one replayed on the horse: 0.058).
+pub const STILL: f32 = 0.05;
+
 /// The actions whose captions [`Library::rank`] holds to the window's motion
 /// ([`Library::shows`]).
-pub const SHOWN: [Action; 2] = [Action::Backward, Action::Rear];
+pub const SHOWN: [Action; 3] = [Action::Backward, Action::Rear, Action::Stand];
 
 /// What a library is searched with: the prompt's human version as embedded, and its action cues.
 #[derive(Clone, Copy, Debug)]
@@ -287,10 +292,25 @@ impl Library {
     /// Whether entry `i`'s motion shows action `a` as a caption may say, for the actions a
     /// window's tracks can tell: [`Action::Backward`], travel of at least [`BACKSTEP`] median
     /// root heights behind its first heading by its end; [`Action::Rear`], both front limb ends
-    /// [`REAR_RISE`] standing heights over the lower hind one for [`REAR_FRAMES`] frames on end.
-    /// `None` for other actions, or when the library keeps no track for the entry.
+    /// [`REAR_RISE`] standing heights over the lower hind one for [`REAR_FRAMES`] frames on end;
+    /// [`Action::Stand`], a mean root speed over half-second spans under [`STILL`] median root
+    /// heights per second. `None` for other actions, or when the library keeps no track for
+    /// the entry.
     pub fn shows(&self, i: usize, a: Action) -> Option<bool> {
         match a {
+            Action::Stand => {
+                const SPAN: usize = 10; // half a second at 20 fps
+                let t = self.track(i, 0).filter(|t| t.len() > SPAN)?;
+                let mut heights: Vec<f32> = t.iter().map(|r| r[3]).collect();
+                heights.sort_by(f32::total_cmp);
+                let height = heights[heights.len() / 2].max(1e-3);
+                let spans: Vec<f32> = (0..t.len() - SPAN)
+                    .step_by(SPAN)
+                    .map(|f| (t[f + SPAN][0] - t[f][0]).hypot(t[f + SPAN][1] - t[f][1]) * 2.0)
+                    .collect();
+                let speed = spans.iter().sum::<f32>() / spans.len() as f32;
+                Some(speed < STILL * height)
+            }
             Action::Backward => {
                 let t = self.track(i, 0).filter(|t| t.len() > 1)?;
                 let (a, b) = (t[0], t[t.len() - 1]);
@@ -437,6 +457,30 @@ mod tests {
             .map(|m| m.entry)
             .collect();
         assert_eq!(order, [0, 2, 3, 1]);
+    }
+
+    #[test]
+    fn a_window_stands_still_only_if_it_does_not_shuffle_about() {
+        // Root 0.5 m up, 40 frames (2 s): one sways 5 mm back and forth each half second, one
+        // drifts 0.1 m/s (0.2 root heights a second), one shuffles 3 cm out and back every
+        // half second (0.06 m/s, nothing net); a fourth keeps no track.
+        let mut lib = library(&[(0.9, 40), (0.9, 40), (0.9, 40), (0.9, 40)]);
+        type Path = fn(usize) -> f32;
+        let paths: [Path; 3] = [
+            |f| if f % 20 < 10 { 0.0 } else { 0.005 },
+            |f| 0.1 * f as f32 / 20.0,
+            |f| if f % 20 < 10 { 0.0 } else { 0.03 },
+        ];
+        for (k, path) in paths.into_iter().enumerate() {
+            lib.entries[k].track = Some(40 * k);
+            lib.tracks
+                .extend((0..40).flat_map(|f| [path(f), 0.0, 0.0, 0.5]));
+        }
+        let still = |i| lib.shows(i, Action::Stand);
+        assert_eq!(
+            [still(0), still(1), still(2), still(3)],
+            [Some(true), Some(false), Some(false), None]
+        );
     }
 
     #[test]
