@@ -203,7 +203,8 @@ impl Library {
             .filter_map(|(i, e)| {
                 let short = frames.saturating_sub(e.frames) as f32 / frames.max(1) as f32;
                 // A window whose motion does not show what the prompt asks and its caption
-                // says (backing up, rearing) ranks as one whose caption misses it.
+                // says (backing up, rearing, standing still) ranks as one whose caption
+                // misses it.
                 let unshown: Vec<Action> = SHOWN
                     .into_iter()
                     .filter(|&a| query.cues.has(a) && self.cues[i].iter().any(|c| c.has(a)))
@@ -301,9 +302,7 @@ impl Library {
             Action::Stand => {
                 const SPAN: usize = 10; // half a second at 20 fps
                 let t = self.track(i, 0).filter(|t| t.len() > SPAN)?;
-                let mut heights: Vec<f32> = t.iter().map(|r| r[3]).collect();
-                heights.sort_by(f32::total_cmp);
-                let height = heights[heights.len() / 2].max(1e-3);
+                let height = median_height(&t);
                 let spans: Vec<f32> = (0..t.len() - SPAN)
                     .step_by(SPAN)
                     .map(|f| (t[f + SPAN][0] - t[f][0]).hypot(t[f + SPAN][1] - t[f][1]) * 2.0)
@@ -314,9 +313,7 @@ impl Library {
             Action::Backward => {
                 let t = self.track(i, 0).filter(|t| t.len() > 1)?;
                 let (a, b) = (t[0], t[t.len() - 1]);
-                let mut heights: Vec<f32> = t.iter().map(|r| r[3]).collect();
-                heights.sort_by(f32::total_cmp);
-                let height = heights[heights.len() / 2].max(1e-3);
+                let height = median_height(&t);
                 // Facing (sin h, cos h) in x, z.
                 let forward = (b[0] - a[0]) * a[2].sin() + (b[1] - a[1]) * a[2].cos();
                 Some(forward <= -BACKSTEP * height)
@@ -341,6 +338,13 @@ impl Library {
         let e = &self.embeddings[row * self.dim..(row + 1) * self.dim];
         e.iter().zip(query).map(|(a, b)| a * b).sum()
     }
+}
+
+/// The median root height of a root track (rows `[x, z, heading, height]`), at least 1 mm.
+fn median_height(track: &[[f32; 4]]) -> f32 {
+    let mut heights: Vec<f32> = track.iter().map(|r| r[3]).collect();
+    heights.sort_by(f32::total_cmp);
+    heights[heights.len() / 2].max(1e-3)
 }
 
 #[cfg(test)]

@@ -194,10 +194,7 @@ impl StackOp {
         if sh.batch < STACKED_SEQUENCES {
             return self.run(x, params).0;
         }
-        let p = kernels::stack::Params {
-            flat: split(params, &self.shape.param_lengths()),
-            layers: self.shape.layers,
-        };
+        let p = split(params, &self.shape.param_lengths());
         let mut y = vec![0f32; x.len()];
         kernels::stack::forward(x, &p, sh, &self.positions, &self.mask, &mut y);
         y

@@ -13,16 +13,6 @@ use super::{add_into, dense, norm};
 /// Rows a work item aims at (its sequences together).
 const ITEM_ROWS: usize = 512;
 
-/// The parameters of one stack, in the order of
-/// [`crate::model::fused::StackShape::param_lengths`].
-pub struct Params<'a> {
-    /// Per block: norm1 w, b; qkv w, b; out w, b; norm2 w, b; ff1 w, b; ff2 w, b; then the final
-    /// norm's w, b.
-    pub flat: Vec<&'a [f32]>,
-    /// Blocks.
-    pub layers: usize,
-}
-
 /// Sequences per work item for sequences of `tokens`: depends on the sizes alone, so the
 /// results do not depend on the thread count.
 pub fn sequences_per_item(tokens: usize) -> usize {
@@ -31,9 +21,12 @@ pub fn sequences_per_item(tokens: usize) -> usize {
 
 /// `y` `(batch × tokens × dim)` = the stack on `x` (same shape) plus `positions` `(tokens × dim)`,
 /// with `sh` the sizes of one attention call over the whole batch (its `batch` the sequences).
+/// `p` holds the parameters in the order of [`crate::model::fused::StackShape::param_lengths`]:
+/// per block norm1 w, b; qkv w, b; out w, b; norm2 w, b; ff1 w, b; ff2 w, b; then the final
+/// norm's w, b.
 pub fn forward(
     x: &[f32],
-    p: &Params,
+    p: &[&[f32]],
     sh: attention::Shape,
     positions: &[f32],
     mask: &Mask,
@@ -54,7 +47,7 @@ pub fn forward(
 /// [`forward`] of one work item's sequences, on the calling thread; `keys` their key validity.
 fn item_forward(
     x: &[f32],
-    p: &Params,
+    p: &[&[f32]],
     sh: attention::Shape,
     positions: &[f32],
     keys: Option<&[f32]>,
@@ -78,8 +71,8 @@ fn item_forward(
             norm::normalise(xr, w, b, yr, None);
         }
     };
-    for l in 0..p.layers {
-        let q = &p.flat[12 * l..12 * l + 12];
+    for l in 0..(p.len() - 2) / 12 {
+        let q = &p[12 * l..12 * l + 12];
         norm_rows(&h, q[0], q[1], &mut normed);
         dense::forward_serial(&normed, q[2], q[3], &mut qkv);
         for (s, (xs, out)) in qkv
@@ -98,6 +91,6 @@ fn item_forward(
         dense::forward_serial(&wide, q[10], q[11], &mut back);
         add_into(&mut h, &back);
     }
-    let last = p.flat.len();
-    norm_rows(&h, p.flat[last - 2], p.flat[last - 1], y);
+    let last = p.len();
+    norm_rows(&h, p[last - 2], p[last - 1], y);
 }
