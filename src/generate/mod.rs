@@ -454,7 +454,10 @@ pub enum Which {
 /// The library motion for `query`: the animal library's choice when its best caption scores at
 /// least as well as the human library's (real animal motion beats translated human motion for
 /// what the animal data shows), else the human one. `Err` carries the best fit of either when
-/// neither fits ([`retrieval::MIN_SIMILARITY`]).
+/// neither fits ([`retrieval::MIN_SIMILARITY`]). A prompt that asks to rear up draws on the
+/// animal library whenever something there fits: a person is always up on their hind legs, so no
+/// human motion shows rising onto them (a person raising both hands decodes into a dog lifting
+/// one paw).
 pub fn libraries(
     ck: &Checkpoint,
     query: &Query,
@@ -464,7 +467,9 @@ pub fn libraries(
     let human = ck.library.choose(query, frames, seed);
     let animal = ck.animal_library.choose(query, frames, seed);
     match (human, animal) {
-        (Ok(h), Ok(a)) if a.best >= h.best => Ok((Which::Animal, a)),
+        (Ok(h), Ok(a)) if a.best >= h.best || query.cues.has(Action::Rear) => {
+            Ok((Which::Animal, a))
+        }
         (Ok(h), _) => Ok((Which::Human, h)),
         (Err(_), Ok(a)) => Ok((Which::Animal, a)),
         (Err(h), Err(a)) => Err(match (h, a) {

@@ -220,6 +220,12 @@ const PAIRS: &[(&str, &str, Action)] = &[
     ("lowers", "his", Action::HeadDown),
     ("lowers", "her", Action::HeadDown),
     ("head", "down", Action::HeadDown),
+    ("paw", "up", Action::Raise),
+    ("paws", "up", Action::Raise),
+    ("hoof", "up", Action::Raise),
+    ("hooves", "up", Action::Raise),
+    ("hand", "up", Action::Raise),
+    ("hands", "up", Action::Raise),
     ("bends", "down", Action::HeadDown),
 ];
 
@@ -229,7 +235,11 @@ const NOT_A_PATH: &[&str] = &[
     "turning", "pivots",
 ];
 
-/// The cues of `text` (any case; punctuation ignored).
+/// Words naming an animal's front limbs: raising both of them is rearing up.
+const FORELIMBS: &[&str] = &["paws", "forepaws", "forelegs", "hooves", "front"];
+
+/// The cues of `text` (any case; punctuation ignored). Raising both front paws (or forelegs,
+/// hooves) is read as [`Action::Rear`]: a quadruped cannot hold both up standing on them.
 pub fn cues(text: &str) -> Cues {
     let lower = text.to_lowercase();
     let words: Vec<&str> = lower
@@ -259,6 +269,13 @@ pub fn cues(text: &str) -> Cues {
         .any(|p| p[0] == "to" && matches!(p[2], "left" | "right"));
     if path && !words.iter().any(|w| NOT_A_PATH.contains(w)) {
         out.add(Action::Sideways);
+    }
+    // A four-legged animal holds both front paws up only by rearing onto its hind legs.
+    let forelimbs = words.iter().any(|w| FORELIMBS.contains(w)) && !words.contains(&"hind");
+    if out.has(Action::Raise) && out.side == Some(Side::Both) && forelimbs {
+        out.actions &= !bit(Action::Raise);
+        out.add(Action::Rear);
+        out.side = None;
     }
     // Moving backward or sideways is a way of walking.
     if out.has(Action::Backward) || out.has(Action::Sideways) {
@@ -300,6 +317,27 @@ mod tests {
         assert_eq!(actions("someone walks to the right"), [Walk, Sideways]);
         assert_eq!(actions("the dog turns to the right"), [Turn]);
         assert_eq!(actions("a fox lifts its paw to the left"), [Raise]);
+    }
+
+    #[test]
+    fn both_front_paws_up_is_rearing_and_both_hands_up_a_raise() {
+        use Action::*;
+        for text in [
+            "a dog raises both front paws with a masculine style",
+            "the dog lifts both front paws up in a masculine way",
+            "a horse lifts both hooves",
+            "a dog puts both front paws up in the air in a manly manner",
+        ] {
+            let c = cues(text);
+            assert_eq!(c.actions().collect::<Vec<_>>(), [Rear], "{text}");
+            assert_eq!(c.side, None, "{text}");
+        }
+        assert_eq!(actions("a dog puts its left front paw up"), [Raise]);
+        let hands = cues("a person puts both hands up in the air");
+        assert_eq!(hands.actions().collect::<Vec<_>>(), [Raise]);
+        assert_eq!(hands.side, Some(Side::Both));
+        assert_eq!(actions("a dog lifts its right front paw"), [Raise]);
+        assert_eq!(actions("a dog lifts both hind paws"), [Raise]);
     }
 
     #[test]

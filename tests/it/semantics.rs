@@ -29,7 +29,7 @@ fn semantic_suite_reports_every_case_and_its_checks_hold_on_real_motion() {
     };
     let (md, json) = run("a");
     let outcomes = json["outcomes"].as_array().unwrap();
-    // Every fourth of the 46 cases, one seed.
+    // Every fourth of the 48 cases, one seed.
     assert_eq!(outcomes.len(), 12);
     for o in outcomes {
         assert!(md.contains(o["case"]["prompt"].as_str().unwrap()), "{o}");

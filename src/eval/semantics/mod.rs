@@ -44,8 +44,8 @@ const fn case(prompt: &'static str, species: &'static str, expect: Expect) -> Ca
 use Expect::*;
 use Side::{Left, Right};
 
-/// The suite: 46 prompts over 14 species.
-pub const CASES: [Case; 46] = [
+/// The suite: 48 prompts over 14 species.
+pub const CASES: [Case; 48] = [
     case("a dog sits down", "dog", Sit),
     case("a puppy plops down on its rear", "dog", Sit),
     case("the cat sits", "cat", Sit),
@@ -82,6 +82,8 @@ pub const CASES: [Case; 46] = [
     case("a dog begs on its hind legs", "dog", RearUp),
     case("the horse rears up", "horse", RearUp),
     case("a bear stands up on its hind legs", "bear", RearUp),
+    case("a dog raises both front paws", "dog", RearUp),
+    case("a cat lifts both front paws up", "cat", RearUp),
     case("a dog waves its right front paw", "dog", RaisePaw(Right)),
     case("a bear raises its right paw", "bear", RaisePaw(Right)),
     case("a fox lifts its left front paw", "fox", RaisePaw(Left)),
