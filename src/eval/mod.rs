@@ -6,12 +6,14 @@
 //! - [`protocol`]: in- and out-of-distribution protocols and the systems compared.
 //! - [`sources`]: the motion the baselines and the human-source diagnostic draw on.
 //! - [`report`]: the Markdown and JSON reports.
+//! - [`prompts`]: the full model against retrieval prompt by prompt (`eval-prompts.md`).
 //! - [`run`]: whole evaluations and the semantic suite, start to end, as `omg eval` runs them.
 //! - [`semantics`]: the semantic suite, kinematic checks that the motion does what the prompt says.
 
 pub mod evaluator;
 pub mod features;
 pub mod metrics;
+pub mod prompts;
 pub mod protocol;
 pub mod report;
 pub mod run;

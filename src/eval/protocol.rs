@@ -29,6 +29,7 @@ use crate::text::prompt;
 use super::evaluator::Evaluator;
 use super::features::{motion_features, physical, Physical};
 use super::metrics::{self, Metric};
+use super::prompts::PromptScore;
 use super::sources::{windows, Sources};
 use super::Embed;
 
@@ -125,6 +126,10 @@ pub struct Row {
     pub system: String,
     /// Metric → value.
     pub metrics: BTreeMap<Metric, Stat>,
+    /// Each prompt's mean distance to its text, in the protocol's order (written to
+    /// `eval-prompts.md`, not to the JSON report).
+    #[serde(skip)]
+    pub prompts: Vec<PromptScore>,
 }
 
 /// Settings of an evaluation.
@@ -238,6 +243,8 @@ struct Sampled {
     physical: Physical,
     /// The model found no human motion for the prompt and rolled D_t out from the text alone.
     fell_back: bool,
+    /// Where a model's motion came from ([`generate::Source::label`]).
+    source: Option<String>,
 }
 
 /// One system's motion for `item` with `seed`.
@@ -253,6 +260,7 @@ fn motion_of(
         features: features.to_vec(),
         physical,
         fell_back: false,
+        source: None,
     };
     match system {
         System::Real => {
@@ -270,6 +278,7 @@ fn motion_of(
                 features,
                 physical: Physical::default(),
                 fell_back,
+                source: None,
             })
         }
         System::Model {
@@ -297,6 +306,7 @@ fn motion_of(
                 features: motion_features(dog.1, &g.clip)?,
                 physical: physical(dog.1, &g.clip),
                 fell_back: !*text_only && matches!(g.source, generate::Source::TextOnly { .. }),
+                source: Some(g.source.label()),
             })
         }
     }
@@ -350,6 +360,8 @@ pub fn evaluate(
     };
     let all: Vec<&Item> = protocol.items.iter().collect();
     let mut per: BTreeMap<Metric, Vec<f64>> = BTreeMap::new();
+    let mut distances = vec![0.0; all.len()];
+    let mut sources = vec![None; all.len()];
     for rep in 0..settings.repetitions {
         let seed = rep as u64;
         let sampled = sample(&all, seed)?;
@@ -357,6 +369,12 @@ pub fn evaluate(
         let refs: Vec<&[[f32; super::features::DIM]]> =
             sampled.iter().map(|s| s.features.as_slice()).collect();
         let emb: Vec<Vec<f32>> = evaluator.embed_motions(&refs)?.to_vec2().map_err(ce)?;
+        for (k, d) in distances.iter_mut().enumerate() {
+            *d += metrics::distance(&emb[k], &text_emb[k]);
+        }
+        if rep == 0 {
+            sources = sampled.iter().map(|s| s.source.clone()).collect();
+        }
         let mut rng = Rng(0x5eed ^ seed);
         let r = metrics::r_precision(&emb, &text_emb, settings.batch, &mut rng);
         let mut put = |k: Metric, v: f64| per.entry(k).or_default().push(v);
@@ -394,6 +412,13 @@ pub fn evaluate(
             .map(|(k, v)| {
                 let (mean, ci) = metrics::mean_ci(&v);
                 (k, Stat { mean, ci })
+            })
+            .collect(),
+        prompts: (protocol.items.iter().zip(distances).zip(sources))
+            .map(|((item, d), source)| PromptScore {
+                text: item.text.clone(),
+                distance: d / settings.repetitions.max(1) as f64,
+                source,
             })
             .collect(),
     })

@@ -277,6 +277,7 @@ mod tests {
             key: key.into(),
             system: format!("system {key}"),
             metrics,
+            prompts: Vec::new(),
         }
     }
 

@@ -287,10 +287,13 @@ pub fn evaluate(
 }
 
 impl Report {
-    /// Writes `eval.md` and `eval.json` into `out` (created if missing), each atomically.
+    /// Writes `eval.md`, `eval-prompts.md` ([`super::prompts`]) and `eval.json` into `out`
+    /// (created if missing), each atomically.
     pub fn write(&self, out: &Path) -> Result<()> {
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
         write_atomic(&out.join("eval.md"), self.markdown().as_bytes())?;
+        let prompts = super::prompts::markdown(&self.protocols);
+        write_atomic(&out.join("eval-prompts.md"), prompts.as_bytes())?;
         let mut json = serde_json::to_vec_pretty(self).expect("report serialises");
         json.push(b'\n');
         write_atomic(&out.join("eval.json"), &json)

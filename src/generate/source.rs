@@ -50,6 +50,16 @@ impl Source {
         }
     }
 
+    /// A short label for reports: `human <id>`, `animal <id>`, `file <path>` or `text-only`.
+    pub fn label(&self) -> String {
+        match self {
+            Source::Library(p) => format!("human {}", p.id),
+            Source::AnimalLibrary(p) => format!("animal {}", p.id),
+            Source::File { path } => format!("file {path}"),
+            Source::TextOnly { .. } => "text-only".into(),
+        }
+    }
+
     /// Whether the source motion was used mirrored left to right.
     pub fn mirrored(&self) -> bool {
         self.pick().is_some_and(|p| p.mirrored)

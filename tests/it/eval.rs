@@ -1,7 +1,7 @@
 //! `omg eval --quick` on the real dataset with the committed evaluator: the report is written,
 //! real motion scores as real (FID near 0 and below retrieval's, R-precision well above chance),
-//! every number is in range, the paper's claims are checked in the Markdown, and the same run
-//! gives the same numbers on 1 thread as on 2. Needs the real data and the text model.
+//! every number is in range, the paper's claims are checked in the Markdown, the prompt-by-prompt
+//! page adds up to the MM-Dist gap, and the same run gives the same numbers on 1 thread as on 2. Needs the real data and the text model.
 
 use std::path::Path;
 
@@ -84,6 +84,32 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
         m(row_of(1, "full"), "MM-Dist"),
         m(row_of(1, "full-train-humans"), "MM-Dist"),
         "the human test clips were not taken out of the library"
+    );
+    // The prompt-by-prompt page: per protocol, the shares of its action groups add up to the
+    // difference of the two rows' MM-Dist.
+    let prompts = std::fs::read_to_string(dir.path().join("a/eval-prompts.md")).unwrap();
+    let alls: Vec<f64> = (prompts.lines())
+        .filter(|l| l.starts_with("| all |"))
+        .map(|l| {
+            l.trim_end_matches(" |")
+                .rsplit("| ")
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(alls.len(), 2, "{prompts}");
+    for (t, all) in alls.iter().enumerate() {
+        let gap = m(row_of(t, "full"), "MM-Dist") - m(row_of(t, "retrieval"), "MM-Dist");
+        assert!(
+            (all - gap).abs() < 1e-3,
+            "table {t}: {all} vs {gap}\n{prompts}"
+        );
+    }
+    assert!(
+        prompts.contains("| human human/"),
+        "no sources listed\n{prompts}"
     );
     let b = eval(&data, &dir.path().join("b"), 1);
     assert_eq!(

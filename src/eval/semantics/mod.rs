@@ -16,7 +16,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
-use crate::generate::{self, Motion, Request, Source};
+use crate::generate::{self, Motion, Request};
 use crate::species::{self, Species};
 
 use super::Embed;
@@ -124,16 +124,6 @@ pub const SECONDS: f64 = 6.0;
 /// Frame rate of every case (the `omg generate` default).
 pub const FPS: f64 = 30.0;
 
-/// The source as the report names it.
-fn source_name(s: &Source) -> String {
-    match s {
-        Source::Library(p) => format!("human {}", p.id),
-        Source::AnimalLibrary(p) => format!("animal {}", p.id),
-        Source::File { path } => format!("file {path}"),
-        Source::TextOnly { .. } => "text-only".into(),
-    }
-}
-
 /// Generates `prompt` on `species` with `seed` and measures it.
 fn generated(
     ck: &Checkpoint,
@@ -157,7 +147,7 @@ fn generated(
         motion: Motion::Library,
     };
     let g = generate::generate(ck, &req, &v[0], &v[1])?;
-    Ok((measure(&g.skeleton, &g.clip), source_name(&g.source)))
+    Ok((measure(&g.skeleton, &g.clip), g.source.label()))
 }
 
 /// Runs `cases` with each of `seeds` on `ck` (with `omg generate`'s foot-skate cleanup when
