@@ -127,5 +127,15 @@ fn train_run(cfg: &TrainConfig, args: &TrainArgs) -> anyhow::Result<()> {
         start.elapsed().as_secs_f64() / 60.0,
         args.out.display()
     );
+    println!(
+        "trained on {} human and {} animal windows{}",
+        summary.windows[0],
+        summary.windows[1],
+        if cfg.mirror {
+            " (each with its mirror image)"
+        } else {
+            ""
+        }
+    );
     Ok(())
 }

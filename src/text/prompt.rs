@@ -265,6 +265,37 @@ fn rewrite(
     out
 }
 
+/// `text` with the words left and right swapped (whole words, any case, the case kept):
+/// the caption of a motion's mirror image.
+pub fn mirrored(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut word = String::new();
+    let flush = |word: &mut String, out: &mut String| {
+        let other = match word.to_lowercase().as_str() {
+            "left" => Some("right"),
+            "right" => Some("left"),
+            _ => None,
+        };
+        match other {
+            Some(o) if word.chars().all(char::is_uppercase) => out.push_str(&o.to_uppercase()),
+            Some(o) if word.starts_with(char::is_uppercase) => out.push_str(&capitalise(o)),
+            Some(o) => out.push_str(o),
+            None => out.push_str(word),
+        }
+        word.clear();
+    };
+    for ch in text.chars() {
+        if ch.is_alphanumeric() {
+            word.push(ch);
+        } else {
+            flush(&mut word, &mut out);
+            out.push(ch);
+        }
+    }
+    flush(&mut word, &mut out);
+    out
+}
+
 /// The animal version of a human caption: "a man kicks with his left leg" → "a horse kicks
 /// with its left hind leg" (`noun` = "horse").
 pub fn to_animal(text: &str, noun: &str, species: &[Species]) -> String {
@@ -317,6 +348,22 @@ pub fn for_species(text: &str, target: &Species, species: &[Species]) -> String 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mirrored_captions_swap_left_and_right_only() {
+        assert_eq!(
+            mirrored("Left turn, then a dog lifts its right paw; leftover rights"),
+            "Right turn, then a dog lifts its left paw; leftover rights"
+        );
+        assert_eq!(
+            mirrored("a pup walks to the LEFT"),
+            "a pup walks to the RIGHT"
+        );
+        assert_eq!(
+            mirrored(&mirrored("turns right, left")),
+            "turns right, left"
+        );
+    }
 
     fn reg() -> Vec<Species> {
         crate::species::builtin().unwrap()

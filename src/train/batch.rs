@@ -10,8 +10,9 @@ use crate::data::store::{Dataset, DomainKind};
 use crate::error::{Error, Result as OmgResult};
 use crate::model::features::{normalised, offsets_of};
 use crate::model::network::{DomainBatch, Kinematic};
-use crate::motion::Skeleton;
+use crate::motion::{mirror, Skeleton};
 use crate::rng::Rng;
+use crate::text::prompt::mirrored;
 
 /// One domain's training windows.
 pub struct Windows {
@@ -28,11 +29,13 @@ pub struct Windows {
 }
 
 /// The windows of `split` in `domain` of `dataset`, normalised with the dataset's statistics;
-/// captions are registered in `texts` (index = embedding row).
+/// captions are registered in `texts` (index = embedding row). With `mirror` each window is
+/// followed by its left–right mirror image, captioned with left and right swapped.
 pub fn windows(
     dataset: &Dataset,
     domain: DomainKind,
     split: Split,
+    mirror: bool,
     texts: &mut Vec<String>,
 ) -> OmgResult<Windows> {
     let (index, d) = dataset.domain(domain);
@@ -44,17 +47,23 @@ pub fn windows(
             continue;
         }
         let clip = canonical::window(skeleton, &d.clips[w.clip], w.start, w.len)?;
-        features.push(normalised(&clip, &d.mean, &d.std));
-        lengths.push(w.len);
-        captions.push(
-            w.captions
-                .iter()
+        let mut register = |caps: Vec<String>| -> Vec<usize> {
+            caps.into_iter()
                 .map(|c| {
-                    texts.push(c.clone());
+                    texts.push(c);
                     texts.len() - 1
                 })
-                .collect(),
-        );
+                .collect()
+        };
+        features.push(normalised(&clip, &d.mean, &d.std));
+        lengths.push(w.len);
+        captions.push(register(w.captions.clone()));
+        if mirror {
+            let flipped = mirror::mirror(skeleton, &clip)?;
+            features.push(normalised(&flipped, &d.mean, &d.std));
+            lengths.push(w.len);
+            captions.push(register(w.captions.iter().map(|c| mirrored(c)).collect()));
+        }
     }
     Ok(Windows {
         features,

@@ -42,6 +42,10 @@ pub struct TrainConfig {
     pub log_every: usize,
     /// Steps between checkpoints.
     pub checkpoint_every: usize,
+    /// Train on every window's left–right mirror image too, its captions' left and right
+    /// swapped ([`crate::motion::mirror`], [`crate::text::prompt::mirrored`]).
+    #[serde(default)]
+    pub mirror: bool,
     /// The network.
     pub model: ModelConfig,
 }
@@ -60,6 +64,7 @@ struct File {
     seed: Option<u64>,
     log_every: Option<usize>,
     checkpoint_every: Option<usize>,
+    mirror: Option<bool>,
     model: Option<toml::Table>,
 }
 
@@ -79,6 +84,7 @@ impl TrainConfig {
             seed: 7,
             log_every: 10,
             checkpoint_every: 250,
+            mirror: false,
             model: ModelConfig::default_cpu(),
         };
         Ok(match name {
@@ -140,7 +146,8 @@ impl TrainConfig {
             ema_decay,
             seed,
             log_every,
-            checkpoint_every
+            checkpoint_every,
+            mirror
         );
         if let Some(overrides) = file.model {
             let mut table = toml::Table::try_from(&cfg.model).expect("model config serialises");

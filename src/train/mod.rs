@@ -84,8 +84,20 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         ));
     }
     let mut texts = Vec::new();
-    let human = windows(&dataset, DomainKind::Human, Split::Train, &mut texts)?;
-    let animal = windows(&dataset, DomainKind::Animal, Split::Train, &mut texts)?;
+    let human = windows(
+        &dataset,
+        DomainKind::Human,
+        Split::Train,
+        cfg.mirror,
+        &mut texts,
+    )?;
+    let animal = windows(
+        &dataset,
+        DomainKind::Animal,
+        Split::Train,
+        cfg.mirror,
+        &mut texts,
+    )?;
     let mut swapped = HashMap::new();
     for caps in &human.captions {
         for &row in caps {
@@ -181,6 +193,8 @@ pub struct Summary {
     pub last: Option<Terms>,
     /// Whether Ctrl-C stopped it.
     pub interrupted: bool,
+    /// Training windows sampled from (human, animal), mirror images included.
+    pub windows: [usize; 2],
 }
 
 /// Where a training run starts.
@@ -284,5 +298,9 @@ pub fn run(
         steps: adam.step,
         last,
         interrupted,
+        windows: [
+            prepared.human.features.len(),
+            prepared.animal.features.len(),
+        ],
     })
 }

@@ -97,6 +97,33 @@ fn smoke_training_is_deterministic_and_resumes_bit_for_bit() {
 }
 
 #[test]
+fn mirroring_trains_on_every_window_and_its_mirror_image() {
+    let Some((dir, ds)) = smoke_dataset() else {
+        return;
+    };
+    let windows = |mirror: bool| {
+        let config = dir.path().join(format!("m{mirror}.toml"));
+        let body = format!("preset = \"smoke\"\ndataset = {ds:?}\nsteps = 2\nmirror = {mirror}\n");
+        std::fs::write(&config, body).unwrap();
+        let run = train(&config, &dir.path().join(format!("m{mirror}")), &[]);
+        assert!(run.status.success(), "{}", text(&run));
+        let out = String::from_utf8_lossy(&run.stdout).to_string();
+        let line = (out.lines())
+            .find(|l| l.starts_with("trained on "))
+            .unwrap_or_else(|| panic!("no window count in\n{out}"))
+            .to_string();
+        let n: Vec<usize> = line.split(' ').filter_map(|w| w.parse().ok()).collect();
+        assert_eq!(n.len(), 2, "{line}");
+        (n[0], n[1], line)
+    };
+    let (h, a, _) = windows(false);
+    let (hm, am, line) = windows(true);
+    assert!(h > 0 && a > 0);
+    assert_eq!((hm, am), (2 * h, 2 * a), "{line}");
+    assert!(line.ends_with("(each with its mirror image)"), "{line}");
+}
+
+#[test]
 fn init_fine_tunes_from_a_checkpoint_under_another_config() {
     let Some((dir, ds)) = smoke_dataset() else {
         return;
