@@ -67,6 +67,18 @@ pub const STILL: f32 = 0.05;
 /// ([`Library::shows`]).
 pub const SHOWN: [Action; 3] = [Action::Backward, Action::Rear, Action::Stand];
 
+/// Actions that move the body along. A prompt that names one beside standing still asks for a
+/// sequence ("stands in place, then strolls forward"), whose window is not still throughout,
+/// so [`Library::rank`] holds its standing to nothing.
+pub const MOVING: [Action; 6] = [
+    Action::Walk,
+    Action::Run,
+    Action::Jump,
+    Action::Turn,
+    Action::Backward,
+    Action::Sideways,
+];
+
 /// What a library is searched with: the prompt's human version as embedded, and its action cues.
 #[derive(Clone, Copy, Debug)]
 pub struct Query<'a> {
@@ -205,9 +217,11 @@ impl Library {
                 // A window whose motion does not show what the prompt asks and its caption
                 // says (backing up, rearing, standing still) ranks as one whose caption
                 // misses it.
+                let moving = MOVING.iter().any(|&m| query.cues.has(m));
                 let unshown: Vec<Action> = SHOWN
                     .into_iter()
                     .filter(|&a| query.cues.has(a) && self.cues[i].iter().any(|c| c.has(a)))
+                    .filter(|&a| !(a == Action::Stand && moving))
                     .filter(|&a| self.shows(i, a) == Some(false))
                     .collect();
                 e.rows
@@ -485,6 +499,23 @@ mod tests {
             [still(0), still(1), still(2), still(3)],
             [Some(true), Some(false), Some(false), None]
         );
+        // Asked to stand, the drifting window ranks below the still one though its caption fits
+        // better; asked to stand and then walk, the caption decides again.
+        for (e, caption) in lib.entries.iter_mut().zip([
+            "stands still",
+            "stands in place, then strolls forward",
+            "stands still",
+            "walks",
+        ]) {
+            e.captions = vec![caption.into()];
+        }
+        lib.cues = (lib.entries.iter())
+            .map(|e| vec![cues(&e.captions[0])])
+            .collect();
+        lib.embeddings = vec![0.9, 0.44, 0.95, 0.31, 0.5, 0.87, 0.4, 0.92];
+        let first = |text| lib.rank(&Query::new(&[1.0, 0.0], text), 40)[0].entry;
+        assert_eq!(first("a dog stands still"), 0);
+        assert_eq!(first("a pup stands in place, then strolls forward"), 1);
     }
 
     #[test]
