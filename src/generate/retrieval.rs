@@ -67,18 +67,6 @@ pub const STILL: f32 = 0.05;
 /// ([`Library::shows`]).
 pub const SHOWN: [Action; 3] = [Action::Backward, Action::Rear, Action::Stand];
 
-/// Actions that move the body along. A prompt that names one beside standing still asks for a
-/// sequence ("stands in place, then strolls forward"), whose window is not still throughout,
-/// so [`Library::rank`] holds its standing to nothing.
-pub const MOVING: [Action; 6] = [
-    Action::Walk,
-    Action::Run,
-    Action::Jump,
-    Action::Turn,
-    Action::Backward,
-    Action::Sideways,
-];
-
 /// What a library is searched with: the prompt's human version as embedded, and its action cues.
 #[derive(Clone, Copy, Debug)]
 pub struct Query<'a> {
@@ -217,7 +205,9 @@ impl Library {
                 // A window whose motion does not show what the prompt asks and its caption
                 // says (backing up, rearing, standing still) ranks as one whose caption
                 // misses it.
-                let moving = MOVING.iter().any(|&m| query.cues.has(m));
+                // "Stands in place, then strolls forward" asks for a sequence, whose window is
+                // not still throughout.
+                let moving = query.cues.actions().any(Action::moves);
                 let unshown: Vec<Action> = SHOWN
                     .into_iter()
                     .filter(|&a| query.cues.has(a) && self.cues[i].iter().any(|c| c.has(a)))

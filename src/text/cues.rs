@@ -55,6 +55,15 @@ pub const ACTIONS: [Action; 13] = [
     Action::HeadDown,
 ];
 
+impl Action {
+    /// Whether the action carries the body along or round (walk, run, jump, turn, backward,
+    /// sideways).
+    pub fn moves(self) -> bool {
+        use Action::*;
+        matches!(self, Walk | Run | Jump | Turn | Backward | Sideways)
+    }
+}
+
 /// The side a text names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
