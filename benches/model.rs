@@ -17,6 +17,7 @@ use candle_nn::{VarBuilder, VarMap};
 use omg::model::fused::inference;
 use omg::model::layers::composed;
 use omg::model::network::{Batch, Network};
+use omg::model::on_pool;
 use omg::model::profile::{self, Block};
 use omg::model::synthetic;
 use omg::model::weights::sorted_vars;
@@ -97,13 +98,14 @@ fn main() {
                 species_fk: ak.clone(),
             };
             profile::enable(true);
-            let [f, bw, a] = steps(&net, &batch, &mut adam, n);
+            let [f, bw, a] = on_pool(|| steps(&net, &batch, &mut adam, n));
             profile::enable(false);
             let blocks = profile::take();
             let fast = f + bw + a;
             let versus = match reference {
                 true => {
-                    let [cf, cb, ca] = composed(|| steps(&net, &batch, &mut adam, n.div_ceil(2)));
+                    let [cf, cb, ca] =
+                        on_pool(|| composed(|| steps(&net, &batch, &mut adam, n.div_ceil(2))));
                     let slow = cf + cb + ca;
                     format!(
                         "composed reference {:.0} ms/step (forward {:.0}, backward {:.0}): {:.2}× faster",

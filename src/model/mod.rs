@@ -41,6 +41,15 @@ fn with_flag<R>(flag: &'static LocalKey<Cell<bool>>, f: impl FnOnce() -> R) -> R
     out
 }
 
+/// Runs `f` on a thread of rayon's pool, so the kernels' parallel loops inside start on a worker
+/// instead of each being handed over from an outside thread and waited for: with one thread
+/// every such hand-off is a wake-up, 11 % of a training step (`cargo bench --bench model`, 8 × 96
+/// at `RAYON_NUM_THREADS=1`: 1013 / 956 → 887 / 854 ms). Thread-local switches
+/// ([`layers::composed`], [`fused::inference`]) set outside do not reach `f`: set them inside.
+pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}
+
 /// The device networks are built on: the CPU (the fused kernels run on host memory). The one
 /// place it is chosen; everything else takes it from the network it feeds
 /// ([`network::Network::device`], the evaluator's) or from the tensors it is given.

@@ -259,18 +259,20 @@ pub fn run(
     let mut since = 0usize;
     let mut interrupted = false;
     while adam.step < cfg.steps {
-        let batch = next_batch(&prepared, cfg, &mut rng)?;
-        let (total, terms) = net.losses(&batch).map_err(ce)?;
-        let grads = total.backward().map_err(ce)?;
-        adam.step(&grads).map_err(ce)?;
-        for (name, var) in adam.vars() {
-            let e = &ema[name];
-            // Detached, so the EMA does not keep every previous step's graph alive.
-            let w = var.as_tensor().detach();
-            let updated =
-                ((e * cfg.ema_decay).and_then(|a| a + (w * (1.0 - cfg.ema_decay))?)).map_err(ce)?;
-            ema.insert(name.clone(), updated.detach());
-        }
+        let terms = crate::model::on_pool(|| -> Result<Terms> {
+            let batch = next_batch(&prepared, cfg, &mut rng)?;
+            let (total, terms) = net.losses(&batch).map_err(ce)?;
+            let grads = total.backward().map_err(ce)?;
+            adam.step(&grads).map_err(ce)?;
+            for (name, var) in adam.vars() {
+                let e = &ema[name];
+                // Detached, so the EMA does not keep every previous step's graph alive.
+                let w = var.as_tensor().detach();
+                let decayed = (e * cfg.ema_decay).and_then(|a| a + (w * (1.0 - cfg.ema_decay))?);
+                ema.insert(name.clone(), decayed.map_err(ce)?.detach());
+            }
+            Ok(terms)
+        })?;
         since += 1;
         let step = adam.step;
         if step % cfg.log_every == 0 || step == cfg.steps {
