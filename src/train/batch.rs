@@ -2,6 +2,8 @@
 //! human windows, the embeddings of its captions with the subject swapped to each species; and the
 //! seeded sampling of batches.
 
+use std::collections::BTreeMap;
+
 use candle_core::{Device, Result, Tensor};
 
 use crate::data::canonical;
@@ -12,6 +14,7 @@ use crate::model::features::{normalised, offsets_of};
 use crate::model::network::{DomainBatch, Kinematic};
 use crate::motion::{mirror, Skeleton};
 use crate::rng::Rng;
+use crate::text::cues::{cues, Action};
 use crate::text::prompt::mirrored;
 
 /// One domain's training windows.
@@ -26,6 +29,65 @@ pub struct Windows {
     pub slots: usize,
     /// Offsets `(J+1) × 3` (root slots zero), metres.
     pub offsets: Vec<f32>,
+    /// Running sums of the windows' sampling weights (see [`Windows::balance`]); empty draws
+    /// every window alike.
+    pub cumulative: Vec<f64>,
+}
+
+impl Windows {
+    /// Weighs each window by `n^-alpha`, `n` the number of windows whose captions (rows of
+    /// `texts`) name its rarest action (windows that name none count as one action, "none");
+    /// `alpha = 0` keeps uniform draws. Returns each action with its window count, most
+    /// frequent first.
+    pub fn balance(&mut self, texts: &[String], alpha: f64) -> Vec<(String, usize)> {
+        let sets: Vec<Vec<Option<Action>>> = self
+            .captions
+            .iter()
+            .map(|rows| {
+                let mut set: Vec<Option<Action>> = rows
+                    .iter()
+                    .flat_map(|&r| cues(&texts[r]).actions().map(Some).collect::<Vec<_>>())
+                    .collect();
+                set.sort();
+                set.dedup();
+                if set.is_empty() {
+                    set.push(None);
+                }
+                set
+            })
+            .collect();
+        let mut counts: BTreeMap<Option<Action>, usize> = BTreeMap::new();
+        for a in sets.iter().flatten() {
+            *counts.entry(*a).or_default() += 1;
+        }
+        self.cumulative.clear();
+        if alpha > 0.0 {
+            let mut total = 0.0;
+            for set in &sets {
+                let rarest = set.iter().map(|a| counts[a]).min().unwrap_or(1);
+                total += (rarest as f64).powf(-alpha);
+                self.cumulative.push(total);
+            }
+        }
+        let name =
+            |a: &Option<Action>| a.map_or("none".into(), |a| format!("{a:?}").to_lowercase());
+        let mut listed: Vec<(String, usize)> = counts.iter().map(|(a, &n)| (name(a), n)).collect();
+        listed.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+        listed
+    }
+
+    /// One window index, drawn by the weights of [`Windows::balance`].
+    fn draw(&self, rng: &mut Rng) -> usize {
+        match self.cumulative.last() {
+            None => rng.below(self.features.len()),
+            Some(&total) => {
+                let u = rng.unit() * total;
+                self.cumulative
+                    .partition_point(|&c| c <= u)
+                    .min(self.features.len() - 1)
+            }
+        }
+    }
 }
 
 /// The windows of `split` in `domain` of `dataset`, normalised with the dataset's statistics;
@@ -71,6 +133,7 @@ pub fn windows(
         captions,
         slots,
         offsets: offsets_of(skeleton),
+        cumulative: Vec::new(),
     })
 }
 
@@ -85,7 +148,7 @@ pub fn sample(
     embeddings: &Tensor,
     device: &Device,
 ) -> Result<(DomainBatch, Vec<(usize, usize)>)> {
-    let picks: Vec<usize> = (0..n).map(|_| rng.below(w.features.len())).collect();
+    let picks: Vec<usize> = (0..n).map(|_| w.draw(rng)).collect();
     let caps: Vec<(usize, usize)> = picks
         .iter()
         .map(|&i| (i, rng.below(w.captions[i].len())))
@@ -171,4 +234,73 @@ pub fn kinematic(
         mean: Tensor::from_vec(flat(mean), (j + 1, 6), device).map_err(err)?,
         std: Tensor::from_vec(flat(std), (j + 1, 6), device).map_err(err)?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Windows with one caption each, no motion: enough to weigh and draw.
+    fn captioned(texts: &[&str]) -> (Windows, Vec<String>) {
+        let w = Windows {
+            features: vec![Vec::new(); texts.len()],
+            lengths: vec![1; texts.len()],
+            captions: (0..texts.len()).map(|i| vec![i]).collect(),
+            slots: 1,
+            offsets: Vec::new(),
+            cumulative: Vec::new(),
+        };
+        (w, texts.iter().map(|t| t.to_string()).collect())
+    }
+
+    #[test]
+    fn balancing_draws_a_rare_action_as_often_as_a_common_one() {
+        let mut texts = vec!["a dog walks forward"; 9];
+        texts.push("a dog jumps");
+        let (mut w, texts) = captioned(&texts);
+        let draws = |w: &Windows| {
+            let mut rng = Rng(3);
+            (0..20_000).filter(|_| w.draw(&mut rng) == 9).count() as f64 / 20_000.0
+        };
+        let counts = w.balance(&texts, 0.0);
+        assert_eq!(
+            counts,
+            vec![("walk".to_string(), 9), ("jump".to_string(), 1)]
+        );
+        assert!(w.cumulative.is_empty());
+        assert!((draws(&w) - 0.1).abs() < 0.02, "uniform: {}", draws(&w));
+        w.balance(&texts, 1.0);
+        assert!((draws(&w) - 0.5).abs() < 0.02, "balanced: {}", draws(&w));
+        w.balance(&texts, 0.5);
+        let want = 1.0 / (1.0 + 9.0 * 9f64.powf(-0.5));
+        assert!(
+            (draws(&w) - want).abs() < 0.02,
+            "square root: {}",
+            draws(&w)
+        );
+    }
+
+    #[test]
+    fn a_window_is_weighed_by_its_rarest_action() {
+        let (mut w, texts) = captioned(&[
+            "a dog walks",
+            "a dog walks",
+            "a dog walks",
+            "a dog walks and then sits",
+            "a dog barks",
+        ]);
+        let counts = w.balance(&texts, 1.0);
+        assert_eq!(
+            counts,
+            vec![
+                ("walk".to_string(), 4),
+                ("none".to_string(), 1),
+                ("sit".to_string(), 1)
+            ]
+        );
+        let weights: Vec<f64> = std::iter::once(w.cumulative[0])
+            .chain(w.cumulative.windows(2).map(|p| p[1] - p[0]))
+            .collect();
+        assert_eq!(weights, vec![0.25, 0.25, 0.25, 1.0, 1.0]);
+    }
 }

@@ -46,6 +46,11 @@ pub struct TrainConfig {
     /// swapped ([`crate::motion::mirror`], [`crate::text::prompt::mirrored`]).
     #[serde(default)]
     pub mirror: bool,
+    /// Balance of the sampling over actions, 0 to 1: a window is drawn with weight `n^-balance`,
+    /// `n` the number of training windows of its domain whose captions name its rarest action
+    /// ([`crate::text::cues`]). 0 draws every window alike.
+    #[serde(default)]
+    pub balance: f64,
     /// The network.
     pub model: ModelConfig,
 }
@@ -65,6 +70,7 @@ struct File {
     log_every: Option<usize>,
     checkpoint_every: Option<usize>,
     mirror: Option<bool>,
+    balance: Option<f64>,
     model: Option<toml::Table>,
 }
 
@@ -85,6 +91,7 @@ impl TrainConfig {
             log_every: 10,
             checkpoint_every: 250,
             mirror: false,
+            balance: 0.0,
             model: ModelConfig::default_cpu(),
         };
         Ok(match name {
@@ -147,7 +154,8 @@ impl TrainConfig {
             seed,
             log_every,
             checkpoint_every,
-            mirror
+            mirror,
+            balance
         );
         if let Some(overrides) = file.model {
             let mut table = toml::Table::try_from(&cfg.model).expect("model config serialises");
@@ -234,6 +242,10 @@ impl TrainConfig {
         if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
             let wd = self.weight_decay;
             return Err(("weight_decay", format!("= {wd} (expected 0 or more)")));
+        }
+        if !(0.0..=1.0).contains(&self.balance) {
+            let b = self.balance;
+            return Err(("balance", format!("= {b} (expected 0 to 1)")));
         }
         if !(0.0..1.0).contains(&self.ema_decay) {
             let e = self.ema_decay;
@@ -350,6 +362,7 @@ mod tests {
             ("batch = 1000000000\n", 2, "needs about"),
             ("lr = -1\n", 2, "lr = -1"),
             ("ema_decay = 1.5\n", 2, "ema_decay = 1.5"),
+            ("balance = 2\n", 2, "balance = 2 (expected 0 to 1)"),
             ("[model]\nlambda_ee = -3\n", 3, "lambda_ee = -3"),
         ];
         for (extra, line, want) in cases {

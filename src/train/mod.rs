@@ -50,6 +50,9 @@ pub struct Prepared {
     pub species: Vec<(String, crate::model::network::Kinematic, Vec<f32>)>,
     /// FK description of the human skeleton.
     pub human_fk: crate::model::network::Kinematic,
+    /// Each domain's (human, animal) action sets with their window counts, most frequent first
+    /// ([`Windows::balance`]).
+    pub action_sets: [Vec<(String, usize)>; 2],
 }
 
 /// Loads the dataset and embeds every caption and subject-swapped caption (through the cache).
@@ -84,20 +87,24 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         ));
     }
     let mut texts = Vec::new();
-    let human = windows(
+    let mut human = windows(
         &dataset,
         DomainKind::Human,
         Split::Train,
         cfg.mirror,
         &mut texts,
     )?;
-    let animal = windows(
+    let mut animal = windows(
         &dataset,
         DomainKind::Animal,
         Split::Train,
         cfg.mirror,
         &mut texts,
     )?;
+    let action_sets = [
+        human.balance(&texts, cfg.balance),
+        animal.balance(&texts, cfg.balance),
+    ];
     let mut swapped = HashMap::new();
     for caps in &human.captions {
         for &row in caps {
@@ -128,6 +135,7 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         swapped,
         species: species_kin,
         human_fk,
+        action_sets,
     })
 }
 
@@ -195,6 +203,8 @@ pub struct Summary {
     pub interrupted: bool,
     /// Training windows sampled from (human, animal), mirror images included.
     pub windows: [usize; 2],
+    /// The (human, animal) action sets with their window counts ([`Prepared::action_sets`]).
+    pub action_sets: [Vec<(String, usize)>; 2],
 }
 
 /// Where a training run starts.
@@ -304,5 +314,6 @@ pub fn run(
             prepared.human.features.len(),
             prepared.animal.features.len(),
         ],
+        action_sets: prepared.action_sets.clone(),
     })
 }

@@ -124,6 +124,39 @@ fn mirroring_trains_on_every_window_and_its_mirror_image() {
 }
 
 #[test]
+fn balanced_sampling_reports_each_action_with_its_windows() {
+    let Some((dir, ds)) = smoke_dataset() else {
+        return;
+    };
+    let config = dir.path().join("balanced.toml");
+    let body = format!("preset = \"smoke\"\ndataset = {ds:?}\nsteps = 2\nbalance = 0.5\n");
+    std::fs::write(&config, body).unwrap();
+    let run = train(&config, &dir.path().join("balanced"), &[]);
+    assert!(run.status.success(), "{}", text(&run));
+    let out = String::from_utf8_lossy(&run.stdout).to_string();
+    let total: usize = (out.lines())
+        .find(|l| l.starts_with("trained on "))
+        .and_then(|l| l.split(' ').filter_map(|w| w.parse().ok()).nth(1))
+        .unwrap_or_else(|| panic!("no window count in\n{out}"));
+    let line = (out.lines())
+        .find(|l| l.starts_with("animal windows drawn with weight n^-0.5"))
+        .unwrap_or_else(|| panic!("no action counts in\n{out}"));
+    let counts: Vec<usize> = line
+        .split(": ")
+        .nth(1)
+        .unwrap()
+        .split(", ")
+        .map(|e| e.rsplit(' ').next().unwrap().parse().unwrap())
+        .collect();
+    // A window names one action or more, so the counts add up to at least the windows.
+    assert!(
+        counts.iter().sum::<usize>() >= total,
+        "{line} ({total} windows)"
+    );
+    assert!(counts.windows(2).all(|p| p[0] >= p[1]), "{line}");
+}
+
+#[test]
 fn init_fine_tunes_from_a_checkpoint_under_another_config() {
     let Some((dir, ds)) = smoke_dataset() else {
         return;
