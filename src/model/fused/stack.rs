@@ -213,19 +213,20 @@ impl StackOp {
         let mut dh = vec![0f32; rows * d];
         let (dw, db) = pair(&mut dp[n - 2..]);
         norm::layer_norm_backward(g, &saved.last, p[n - 2], &mut dh, dw, db);
+        // Every kernel below overwrites its output, so one set of buffers serves all layers.
         let mut tmp = vec![0f32; rows * d];
+        let (mut da1, mut df1) = (vec![0f32; rows * 4 * d], vec![0f32; rows * 4 * d]);
+        let (mut dy, mut dmixed) = (vec![0f32; rows * d], vec![0f32; rows * d]);
+        let mut dqkv = vec![0f32; rows * 3 * d];
         for l in (0..self.shape.layers).rev() {
             let s = &saved.blocks[l];
             let q = &p[12 * l..12 * l + 12];
             let dq = &mut dp[12 * l..12 * l + 12];
             // h = h_mid + ff2(gelu(ff1(ln2(h_mid))))
-            let mut da1 = vec![0f32; rows * 4 * d];
             dense::backward_input(&dh, q[10], d, &mut da1);
             let (a, b) = pair(&mut dq[10..12]);
             dense::backward_params(&s.a1, &dh, a, b);
-            let mut df1 = vec![0f32; rows * 4 * d];
             norm::gelu_backward(&s.f1, &da1, &mut df1);
-            let mut dy = vec![0f32; rows * d];
             dense::backward_input(&df1, q[8], 4 * d, &mut dy);
             let (a, b) = pair(&mut dq[8..10]);
             dense::backward_params(&s.y2, &df1, a, b);
@@ -233,11 +234,9 @@ impl StackOp {
             norm::layer_norm_backward(&dy, &s.ln2, q[6], &mut tmp, a, b);
             add_into(&mut dh, &tmp);
             // h_mid = h_in + out(attention(qkv(ln1(h_in))))
-            let mut dmixed = vec![0f32; rows * d];
             dense::backward_input(&dh, q[4], d, &mut dmixed);
             let (a, b) = pair(&mut dq[4..6]);
             dense::backward_params(&s.mixed, &dh, a, b);
-            let mut dqkv = vec![0f32; rows * 3 * d];
             attention::backward(&dmixed, &s.qkv, &s.probs, sh, &mut dqkv);
             dense::backward_input(&dqkv, q[2], 3 * d, &mut dy);
             let (a, b) = pair(&mut dq[2..4]);
