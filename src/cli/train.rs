@@ -138,12 +138,12 @@ fn train_run(cfg: &TrainConfig, args: &TrainArgs) -> anyhow::Result<()> {
         }
     );
     if cfg.balance > 0.0 {
-        for (domain, sets) in ["human", "animal"].iter().zip(&summary.action_sets) {
-            let listed: Vec<String> = sets.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        for (domain, counts) in ["human", "animal"].iter().zip(&summary.action_counts) {
+            let listed: Vec<String> = counts.iter().map(|(k, n)| format!("{k} {n}")).collect();
             println!(
                 "{domain} windows drawn with weight n^-{} of their rarest of {} actions: {}",
                 cfg.balance,
-                sets.len(),
+                counts.len(),
                 listed.join(", ")
             );
         }

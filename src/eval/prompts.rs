@@ -12,7 +12,7 @@ use std::fmt::Write;
 use serde::Serialize;
 
 use super::protocol::Row;
-use crate::text::cues::cues;
+use crate::text::cues::{cues, Action};
 
 /// One prompt's score in one row.
 #[derive(Clone, Debug, Serialize)]
@@ -30,10 +30,7 @@ const COMPARED: (&str, &str) = ("full", "retrieval");
 
 /// The actions `text` names, joined by `+` (`walk+turn`), or `none`.
 fn group(text: &str) -> String {
-    let names: Vec<String> = cues(text)
-        .actions()
-        .map(|a| format!("{a:?}").to_lowercase())
-        .collect();
+    let names: Vec<&str> = cues(text).actions().map(Action::name).collect();
     if names.is_empty() {
         "none".into()
     } else {

@@ -62,6 +62,26 @@ impl Action {
         use Action::*;
         matches!(self, Walk | Run | Jump | Turn | Backward | Sideways)
     }
+
+    /// The action's name in reports: its variant in lower case (`walk`, `headdown`).
+    pub fn name(self) -> &'static str {
+        use Action::*;
+        match self {
+            Sit => "sit",
+            Lie => "lie",
+            Stand => "stand",
+            Walk => "walk",
+            Run => "run",
+            Jump => "jump",
+            Turn => "turn",
+            Backward => "backward",
+            Sideways => "sideways",
+            Rear => "rear",
+            Raise => "raise",
+            Kick => "kick",
+            HeadDown => "headdown",
+        }
+    }
 }
 
 /// The side a text names.

@@ -69,9 +69,10 @@ impl Windows {
                 self.cumulative.push(total);
             }
         }
-        let name =
-            |a: &Option<Action>| a.map_or("none".into(), |a| format!("{a:?}").to_lowercase());
-        let mut listed: Vec<(String, usize)> = counts.iter().map(|(a, &n)| (name(a), n)).collect();
+        let mut listed: Vec<(String, usize)> = counts
+            .iter()
+            .map(|(a, &n)| (a.map_or("none", Action::name).to_string(), n))
+            .collect();
         listed.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
         listed
     }

@@ -50,9 +50,9 @@ pub struct Prepared {
     pub species: Vec<(String, crate::model::network::Kinematic, Vec<f32>)>,
     /// FK description of the human skeleton.
     pub human_fk: crate::model::network::Kinematic,
-    /// Each domain's (human, animal) action sets with their window counts, most frequent first
-    /// ([`Windows::balance`]).
-    pub action_sets: [Vec<(String, usize)>; 2],
+    /// Each domain's (human, animal) actions with the windows that name them, most frequent
+    /// first ([`Windows::balance`]).
+    pub action_counts: [Vec<(String, usize)>; 2],
 }
 
 /// Loads the dataset and embeds every caption and subject-swapped caption (through the cache).
@@ -101,7 +101,7 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         cfg.mirror,
         &mut texts,
     )?;
-    let action_sets = [
+    let action_counts = [
         human.balance(&texts, cfg.balance),
         animal.balance(&texts, cfg.balance),
     ];
@@ -135,7 +135,7 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         swapped,
         species: species_kin,
         human_fk,
-        action_sets,
+        action_counts,
     })
 }
 
@@ -203,8 +203,8 @@ pub struct Summary {
     pub interrupted: bool,
     /// Training windows sampled from (human, animal), mirror images included.
     pub windows: [usize; 2],
-    /// The (human, animal) action sets with their window counts ([`Prepared::action_sets`]).
-    pub action_sets: [Vec<(String, usize)>; 2],
+    /// The (human, animal) actions with their window counts ([`Prepared::action_counts`]).
+    pub action_counts: [Vec<(String, usize)>; 2],
 }
 
 /// Where a training run starts.
@@ -314,6 +314,6 @@ pub fn run(
             prepared.human.features.len(),
             prepared.animal.features.len(),
         ],
-        action_sets: prepared.action_sets.clone(),
+        action_counts: prepared.action_counts.clone(),
     })
 }
