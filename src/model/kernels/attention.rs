@@ -37,10 +37,29 @@ impl Shape {
     fn dim(&self) -> usize {
         self.heads * self.head_dim
     }
+
+    /// Entries kept per key row of a head's weights: the tokens, rounded up to a multiple of
+    /// [`LANES`] for short sequences so that every loop along the queries runs in whole vector
+    /// registers (the padding queries are zero and their entries never read back).
+    pub fn queries(&self) -> usize {
+        if self.tokens < GEMM_TOKENS {
+            self.tokens.next_multiple_of(LANES)
+        } else {
+            self.tokens
+        }
+    }
+
+    /// Length of one sequence's attention weights `(heads × key × queries)`.
+    pub fn weights_len(&self) -> usize {
+        self.heads * self.tokens * self.queries()
+    }
 }
 
+/// `f32` lanes of one AVX register: short sequences' query rows are padded to a multiple.
+const LANES: usize = 8;
+
 /// One head of one sequence, each matrix in both layouts so that every inner loop runs along
-/// the queries: `q`, `k`, `v` `(tokens × dh)` and `qt` `(dh × tokens)`.
+/// the queries: `k`, `v` `(tokens × dh)` and `qt` `(dh × queries)`, zero past the tokens.
 struct Head {
     qt: Vec<f32>,
     k: Vec<f32>,
@@ -49,16 +68,16 @@ struct Head {
 
 impl Head {
     fn gather(x: &[f32], sh: Shape, h: usize) -> Head {
-        let (n, dh, d) = (sh.tokens, sh.head_dim, sh.dim());
+        let (n, dh, d, m) = (sh.tokens, sh.head_dim, sh.dim(), sh.queries());
         let mut head = Head {
-            qt: vec![0.0; n * dh],
+            qt: vec![0.0; m * dh],
             k: vec![0.0; n * dh],
             v: vec![0.0; n * dh],
         };
         for j in 0..n {
             let row = &x[j * 3 * d..][..3 * d];
             for c in 0..dh {
-                head.qt[c * n + j] = row[h * dh + c];
+                head.qt[c * m + j] = row[h * dh + c];
             }
             head.k[j * dh..][..dh].copy_from_slice(&row[d + h * dh..][..dh]);
             head.v[j * dh..][..dh].copy_from_slice(&row[2 * d + h * dh..][..dh]);
@@ -104,10 +123,10 @@ fn strided_mut(d: &mut [f32], rows: usize, cols: usize, stride: usize) -> ArrayV
     ArrayViewMut2::from_shape((rows, cols).strides((stride, 1)), d).expect("rows fit the slice")
 }
 
-/// Sets the scores `pt` `(key × query)` to their masks: key `j` padded → every entry of row
-/// `j` masked; causal → query `i` sees no key `j > i`.
-fn fill_bias(pt: &mut [f32], n: usize, keys: Option<&[f32]>, causal: bool) {
-    for (j, row) in pt.chunks_mut(n).enumerate() {
+/// Sets the scores `pt` `(key × query)`, rows of `m`, to their masks: key `j` padded → every
+/// entry of row `j` masked; causal → query `i` sees no key `j > i`.
+fn fill_bias(pt: &mut [f32], m: usize, keys: Option<&[f32]>, causal: bool) {
+    for (j, row) in pt.chunks_mut(m).enumerate() {
         let bias = match keys {
             Some(k) if k[j] == 0.0 => MASKED,
             _ => 0.0,
@@ -119,24 +138,24 @@ fn fill_bias(pt: &mut [f32], n: usize, keys: Option<&[f32]>, causal: bool) {
     }
 }
 
-/// Softmax over the keys of `pt` `(key × query)`, for every query at once; `max` and `sum`
-/// are scratch of `n`.
-fn softmax_keys(pt: &mut [f32], n: usize, max: &mut [f32], sum: &mut [f32]) {
+/// Softmax over the keys of `pt` `(key × query)`, rows of `m`, for every query at once; `max`
+/// and `sum` are scratch of `m`.
+fn softmax_keys(pt: &mut [f32], m: usize, max: &mut [f32], sum: &mut [f32]) {
     max.fill(f32::NEG_INFINITY);
-    for row in pt.chunks(n) {
+    for row in pt.chunks(m) {
         for (m, &v) in max.iter_mut().zip(row) {
             *m = m.max(v);
         }
     }
     sum.fill(0.0);
-    for row in pt.chunks_mut(n) {
-        for ((r, m), t) in row.iter_mut().zip(max.iter()).zip(sum.iter_mut()) {
-            *r = exp(*r - m);
+    for row in pt.chunks_mut(m) {
+        for ((r, top), t) in row.iter_mut().zip(max.iter()).zip(sum.iter_mut()) {
+            *r = exp(*r - top);
             *t += *r;
         }
     }
     sum.iter_mut().for_each(|t| *t = 1.0 / *t);
-    for row in pt.chunks_mut(n) {
+    for row in pt.chunks_mut(m) {
         for (r, t) in row.iter_mut().zip(sum.iter()) {
             *r *= t;
         }
@@ -145,12 +164,12 @@ fn softmax_keys(pt: &mut [f32], n: usize, max: &mut [f32], sum: &mut [f32]) {
 
 /// Attention of `qkv` `(batch × tokens × 3·dim)` into `mixed` `(batch × tokens × dim)`
 /// (heads side by side, overwritten). Returns the attention weights, transposed: `(batch ×
-/// heads × key × query)`, which [`backward`] needs.
+/// heads × key × queries)` ([`Shape::queries`]), which [`backward`] needs.
 pub fn forward(qkv: &[f32], sh: Shape, mask: &Mask, mixed: &mut [f32]) -> Vec<f32> {
     let (n, d) = (sh.tokens, sh.dim());
-    let mut probs = vec![0f32; sh.batch * sh.heads * n * n];
+    let mut probs = vec![0f32; sh.batch * sh.weights_len()];
     probs
-        .par_chunks_mut(sh.heads * n * n)
+        .par_chunks_mut(sh.weights_len())
         .zip(mixed.par_chunks_mut(n * d))
         .zip(qkv.par_chunks(n * 3 * d))
         .enumerate()
@@ -162,7 +181,7 @@ pub fn forward(qkv: &[f32], sh: Shape, mask: &Mask, mixed: &mut [f32]) -> Vec<f3
 }
 
 /// [`forward`] of one sequence `x` `(tokens × 3·dim)` into `out` `(tokens × dim)`, its weights
-/// into `ps` `(heads × key × query)`; `keys` its key validity.
+/// into `ps` `(heads × key × queries)` ([`Shape::weights_len`]); `keys` its key validity.
 pub fn sequence(
     x: &[f32],
     sh: Shape,
@@ -171,13 +190,13 @@ pub fn sequence(
     ps: &mut [f32],
     out: &mut [f32],
 ) {
-    let (n, dh, d) = (sh.tokens, sh.head_dim, sh.dim());
+    let (n, dh, d, m) = (sh.tokens, sh.head_dim, sh.dim(), sh.queries());
     let scale = 1.0 / (dh as f32).sqrt();
-    let (mut max, mut sum) = (vec![0f32; n], vec![0f32; n]);
-    let mut ot = vec![0f32; if n < GEMM_TOKENS { n * dh } else { 0 }];
+    let (mut max, mut sum) = (vec![0f32; m], vec![0f32; m]);
+    let mut ot = vec![0f32; if n < GEMM_TOKENS { m * dh } else { 0 }];
     for h in 0..sh.heads {
-        let pt = &mut ps[h * n * n..][..n * n];
-        fill_bias(pt, n, keys, causal);
+        let pt = &mut ps[h * n * m..][..n * m];
+        fill_bias(pt, m, keys, causal);
         if n >= GEMM_TOKENS {
             // Scores (key × query) = K·Qᵀ; the output (query × dh) = Pᵀ·V.
             let q = strided(&x[h * dh..], n, dh, 3 * d);
@@ -193,21 +212,21 @@ pub fn sequence(
         }
         let hd = Head::gather(x, sh, h);
         // Scores, key j's row over the queries i.
-        for (j, row) in pt.chunks_mut(n).enumerate() {
+        for (j, row) in pt.chunks_mut(m).enumerate() {
             for c in 0..dh {
-                axpy(row, hd.k[j * dh + c] * scale, &hd.qt[c * n..][..n]);
+                axpy(row, hd.k[j * dh + c] * scale, &hd.qt[c * m..][..m]);
             }
         }
-        softmax_keys(pt, n, &mut max, &mut sum);
+        softmax_keys(pt, m, &mut max, &mut sum);
         ot.fill(0.0);
-        for (j, row) in pt.chunks(n).enumerate() {
+        for (j, row) in pt.chunks(m).enumerate() {
             for c in 0..dh {
-                axpy(&mut ot[c * n..][..n], hd.v[j * dh + c], row);
+                axpy(&mut ot[c * m..][..m], hd.v[j * dh + c], row);
             }
         }
         for i in 0..n {
             for c in 0..dh {
-                out[i * d + h * dh + c] = ot[c * n + i];
+                out[i * d + h * dh + c] = ot[c * m + i];
             }
         }
     }
@@ -219,7 +238,7 @@ pub fn backward(dmixed: &[f32], qkv: &[f32], probs: &[f32], sh: Shape, dqkv: &mu
     let n = sh.tokens;
     dqkv.par_chunks_mut(n * 3 * sh.dim())
         .zip(qkv.par_chunks(n * 3 * sh.dim()))
-        .zip(probs.par_chunks(sh.heads * n * n))
+        .zip(probs.par_chunks(sh.weights_len()))
         .zip(dmixed.par_chunks(n * sh.dim()))
         .for_each(|(((dx, x), ps), dout)| match n >= GEMM_TOKENS {
             true => backward_gemm(dout, x, ps, sh, dx),
@@ -283,46 +302,48 @@ fn backward_gemm(dout: &[f32], x: &[f32], ps: &[f32], sh: Shape, dx: &mut [f32])
 
 /// [`backward`] of one short sequence by loops along the queries.
 fn backward_loops(dout: &[f32], x: &[f32], ps: &[f32], sh: Shape, dx: &mut [f32]) {
-    let (n, dh, d) = (sh.tokens, sh.head_dim, sh.dim());
+    let (n, dh, d, m) = (sh.tokens, sh.head_dim, sh.dim(), sh.queries());
     let scale = 1.0 / (dh as f32).sqrt();
-    let (mut dot_, mut ds) = (vec![0f32; n * dh], vec![0f32; n * n]);
-    let (mut rowdot, mut dqt) = (vec![0f32; n], vec![0f32; n * dh]);
+    // The padding queries' entries of dOᵀ stay zero, so their dP and dS are zero too and add
+    // nothing to dK and dV.
+    let (mut dot_, mut ds) = (vec![0f32; m * dh], vec![0f32; n * m]);
+    let (mut rowdot, mut dqt) = (vec![0f32; m], vec![0f32; m * dh]);
     for h in 0..sh.heads {
         let hd = Head::gather(x, sh, h);
-        let pt = &ps[h * n * n..][..n * n];
+        let pt = &ps[h * n * m..][..n * m];
         for i in 0..n {
             for c in 0..dh {
-                dot_[c * n + i] = dout[i * d + h * dh + c];
+                dot_[c * m + i] = dout[i * d + h * dh + c];
             }
         }
         // dP (key j over the queries), and Σ_j P·dP per query.
         rowdot.fill(0.0);
-        for (j, (dsr, pr)) in ds.chunks_mut(n).zip(pt.chunks(n)).enumerate() {
+        for (j, (dsr, pr)) in ds.chunks_mut(m).zip(pt.chunks(m)).enumerate() {
             dsr.fill(0.0);
             for c in 0..dh {
-                axpy(dsr, hd.v[j * dh + c], &dot_[c * n..][..n]);
+                axpy(dsr, hd.v[j * dh + c], &dot_[c * m..][..m]);
             }
             for ((t, a), b) in rowdot.iter_mut().zip(pr).zip(dsr.iter()) {
                 *t += a * b;
             }
         }
         dqt.fill(0.0);
-        for (j, (dsr, pr)) in ds.chunks_mut(n).zip(pt.chunks(n)).enumerate() {
+        for (j, (dsr, pr)) in ds.chunks_mut(m).zip(pt.chunks(m)).enumerate() {
             for ((a, p), t) in dsr.iter_mut().zip(pr).zip(&rowdot) {
                 *a = p * (*a - t) * scale;
             }
             for c in 0..dh {
-                axpy(&mut dqt[c * n..][..n], hd.k[j * dh + c], dsr);
+                axpy(&mut dqt[c * m..][..m], hd.k[j * dh + c], dsr);
             }
             let row = &mut dx[j * 3 * d..][..3 * d];
             for c in 0..dh {
-                row[d + h * dh + c] = dot(dsr, &hd.qt[c * n..][..n]);
-                row[2 * d + h * dh + c] = dot(pr, &dot_[c * n..][..n]);
+                row[d + h * dh + c] = dot(dsr, &hd.qt[c * m..][..m]);
+                row[2 * d + h * dh + c] = dot(pr, &dot_[c * m..][..m]);
             }
         }
         for i in 0..n {
             for c in 0..dh {
-                dx[i * 3 * d + h * dh + c] = dqt[c * n + i];
+                dx[i * 3 * d + h * dh + c] = dqt[c * m + i];
             }
         }
     }
@@ -421,6 +442,8 @@ mod tests {
     fn short_sequences_match_the_definition_and_its_gradient() {
         case(GEMM_TOKENS - 9, 4, false);
         case(GEMM_TOKENS - 9, 4, true);
+        // Seven padding queries in the last group of lanes.
+        case(17, 4, true);
     }
 
     #[test]

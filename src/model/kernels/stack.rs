@@ -65,7 +65,7 @@ fn item_forward(
     let mut mixed = vec![0f32; rows * d];
     let mut back = vec![0f32; rows * d];
     let mut wide = vec![0f32; rows * 4 * d];
-    let mut probs = vec![0f32; sh.heads * n * n];
+    let mut probs = vec![0f32; sh.weights_len()];
     let norm_rows = |from: &[f32], w: &[f32], b: &[f32], to: &mut [f32]| {
         for (xr, yr) in from.chunks(d).zip(to.chunks_mut(d)) {
             norm::normalise(xr, w, b, yr, None);
