@@ -143,6 +143,40 @@ fn fused_layers_give_the_losses_and_gradients_of_the_composed_ones() {
     }
 }
 
+/// The training step's buffers are kept from one step for the next with their old contents
+/// (`kernels::pool`): a step run again, on those buffers, must give the same losses and
+/// gradients bit for bit, so no kernel reads what an earlier step left behind.
+#[test]
+fn a_step_run_again_on_kept_buffers_gives_the_same_gradients_bit_for_bit() {
+    let (varmap, net, batch) = network(&ModelConfig::default_cpu());
+    omg::model::weights::init_vars(&varmap, 23).unwrap();
+    let (first, g1) = losses_and_gradients(&varmap, &net, &batch);
+    // A batch of other values in between leaves them in the kept buffers.
+    let (hk, hj, _) = kinematic("human-bandai");
+    let (ak, aj, _) = kinematic("dog-mann");
+    let other = Batch {
+        human: domain(hj, 2, 16, 101),
+        animal: domain(aj, 2, 12, 105),
+        swapped_text: randn(&[2, 384], 109),
+        species_offsets: randn(&[2, aj + 1, 3], 111),
+        human_fk: hk,
+        species_fk: ak,
+    };
+    let (between, _) = losses_and_gradients(&varmap, &net, &other);
+    assert_ne!(between.total, first.total, "the batch in between differs");
+    let (again, g2) = losses_and_gradients(&varmap, &net, &batch);
+    assert_eq!(
+        serde_json::to_value(&first).unwrap(),
+        serde_json::to_value(&again).unwrap()
+    );
+    for ((name, a), (_, b)) in g1.iter().zip(&g2) {
+        assert!(
+            a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{name}: the gradient changed"
+        );
+    }
+}
+
 #[test]
 fn the_loss_falls_when_one_batch_is_fitted_again_and_again() {
     let (varmap, net, batch) = smoke_network();

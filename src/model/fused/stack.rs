@@ -8,7 +8,7 @@ use candle_core::{bail, CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 use super::{slice, tensor, with_data};
 use crate::model::kernels::attention::{self, Mask};
 use crate::model::kernels::norm::{self, NormSaved};
-use crate::model::kernels::{self, add_into, dense};
+use crate::model::kernels::{self, add_into, dense, pool};
 use crate::model::profile::{self, Block};
 
 /// Sizes of a transformer stack (see [`crate::model::layers::Transformer`]).
@@ -101,6 +101,20 @@ struct Saved {
     last: NormSaved,
 }
 
+impl Saved {
+    /// Gives every buffer back to [`pool`].
+    fn recycle(self) {
+        for b in self.blocks {
+            b.ln1.recycle();
+            b.ln2.recycle();
+            for v in [b.y1, b.qkv, b.probs, b.mixed, b.y2, b.f1, b.a1] {
+                pool::recycle(v);
+            }
+        }
+        self.last.recycle();
+    }
+}
+
 /// A transformer stack `(batch, tokens, dim)` → same, with its parameters flattened into one
 /// tensor (order of [`StackShape::param_lengths`]), `positions` `(tokens × dim)` added first.
 pub fn transformer(
@@ -139,33 +153,35 @@ impl StackOp {
         }
     }
 
-    /// The forward pass of `x` `(rows × dim)`: the output and the activations.
+    /// The forward pass of `x` `(rows × dim)`: the output and the activations. Every buffer
+    /// but the output comes from [`pool`] (each kernel overwrites its output in full).
     fn run(&self, x: &[f32], params: &[f32]) -> (Vec<f32>, Saved) {
         let d = self.shape.dim;
         let rows = x.len() / d;
         let p = split(params, &self.shape.param_lengths());
         let sh = self.attention_shape(rows);
-        let mut h = x.to_vec();
+        let mut h = pool::scratch(x.len());
+        h.copy_from_slice(x);
         for row in h.chunks_mut(self.positions.len()) {
             add_into(row, &self.positions);
         }
+        let mut ao = pool::scratch(rows * d);
         let mut blocks = Vec::with_capacity(self.shape.layers);
         for l in 0..self.shape.layers {
             let q = &p[12 * l..12 * l + 12];
-            let mut y1 = vec![0f32; rows * d];
+            let mut y1 = pool::scratch(rows * d);
             let ln1 = norm::layer_norm(&h, q[0], q[1], &mut y1);
-            let mut qkv = vec![0f32; rows * 3 * d];
+            let mut qkv = pool::scratch(rows * 3 * d);
             dense::forward(&y1, q[2], q[3], &mut qkv);
-            let mut mixed = vec![0f32; rows * d];
+            let mut mixed = pool::scratch(rows * d);
             let probs = attention::forward(&qkv, sh, &self.mask, &mut mixed);
-            let mut ao = vec![0f32; rows * d];
             dense::forward(&mixed, q[4], q[5], &mut ao);
             add_into(&mut h, &ao);
-            let mut y2 = vec![0f32; rows * d];
+            let mut y2 = pool::scratch(rows * d);
             let ln2 = norm::layer_norm(&h, q[6], q[7], &mut y2);
-            let mut f1 = vec![0f32; rows * 4 * d];
+            let mut f1 = pool::scratch(rows * 4 * d);
             dense::forward(&y2, q[8], q[9], &mut f1);
-            let mut a1 = vec![0f32; rows * 4 * d];
+            let mut a1 = pool::scratch(rows * 4 * d);
             norm::gelu(&f1, &mut a1);
             dense::forward(&a1, q[10], q[11], &mut ao);
             add_into(&mut h, &ao);
@@ -184,6 +200,8 @@ impl StackOp {
         let n = p.len();
         let mut y = vec![0f32; rows * d];
         let last = norm::layer_norm(&h, p[n - 2], p[n - 1], &mut y);
+        pool::recycle(h);
+        pool::recycle(ao);
         (y, Saved { blocks, last })
     }
 
@@ -192,7 +210,9 @@ impl StackOp {
     fn infer(&self, x: &[f32], params: &[f32]) -> Vec<f32> {
         let sh = self.attention_shape(x.len() / self.shape.dim);
         if sh.batch < STACKED_SEQUENCES {
-            return self.run(x, params).0;
+            let (y, saved) = self.run(x, params);
+            saved.recycle();
+            return y;
         }
         let p = split(params, &self.shape.param_lengths());
         let mut y = vec![0f32; x.len()];
@@ -214,10 +234,10 @@ impl StackOp {
         let (dw, db) = pair(&mut dp[n - 2..]);
         norm::layer_norm_backward(g, &saved.last, p[n - 2], &mut dh, dw, db);
         // Every kernel below overwrites its output, so one set of buffers serves all layers.
-        let mut tmp = vec![0f32; rows * d];
-        let (mut da1, mut df1) = (vec![0f32; rows * 4 * d], vec![0f32; rows * 4 * d]);
-        let (mut dy, mut dmixed) = (vec![0f32; rows * d], vec![0f32; rows * d]);
-        let mut dqkv = vec![0f32; rows * 3 * d];
+        let mut tmp = pool::scratch(rows * d);
+        let (mut da1, mut df1) = (pool::scratch(rows * 4 * d), pool::scratch(rows * 4 * d));
+        let (mut dy, mut dmixed) = (pool::scratch(rows * d), pool::scratch(rows * d));
+        let mut dqkv = pool::scratch(rows * 3 * d);
         for l in (0..self.shape.layers).rev() {
             let s = &saved.blocks[l];
             let q = &p[12 * l..12 * l + 12];
@@ -244,6 +264,9 @@ impl StackOp {
             let (a, b) = pair(&mut dq[0..2]);
             norm::layer_norm_backward(&dy, &s.ln1, q[0], &mut tmp, a, b);
             add_into(&mut dh, &tmp);
+        }
+        for v in [tmp, da1, df1, dy, dmixed, dqkv] {
+            pool::recycle(v);
         }
         (dh, dflat)
     }
@@ -301,6 +324,7 @@ impl CustomOp2 for StackOp {
             None => with_data(params, |ps| with_data(x, |xs| self.run(xs, ps).1))??,
         };
         let (dx, dp) = with_data(params, |ps| with_data(grad, |g| self.back(g, ps, &saved)))??;
+        saved.recycle();
         profile::backward(self.block, start);
         Ok((Some(tensor(dx, x)?), Some(tensor(dp, params)?)))
     }

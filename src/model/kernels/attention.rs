@@ -6,7 +6,7 @@ use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2, ShapeBuilder};
 use rayon::prelude::*;
 
-use super::exp;
+use super::{exp, pool};
 
 /// The additive score of a masked key, as in [`crate::model::layers::padding_bias`].
 const MASKED: f32 = -1e9;
@@ -167,7 +167,8 @@ fn softmax_keys(pt: &mut [f32], m: usize, max: &mut [f32], sum: &mut [f32]) {
 /// heads × key × queries)` ([`Shape::queries`]), which [`backward`] needs.
 pub fn forward(qkv: &[f32], sh: Shape, mask: &Mask, mixed: &mut [f32]) -> Vec<f32> {
     let (n, d) = (sh.tokens, sh.dim());
-    let mut probs = vec![0f32; sh.batch * sh.weights_len()];
+    // Every entry is written: the masks first, then the weights.
+    let mut probs = pool::scratch(sh.batch * sh.weights_len());
     probs
         .par_chunks_mut(sh.weights_len())
         .zip(mixed.par_chunks_mut(n * d))

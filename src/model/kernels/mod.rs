@@ -13,11 +13,13 @@
 //! - [`kinematics`]: forward kinematics of 6D rotations (the end-effector loss).
 //! - [`stack`]: a whole transformer stack's forward pass over many short sequences, for
 //!   inference.
+//! - [`pool`]: buffers kept from one training step for the next.
 
 pub mod attention;
 pub mod dense;
 pub mod kinematics;
 pub mod norm;
+pub mod pool;
 pub mod stack;
 
 /// Rows per parallel work item of a row-wise kernel over `rows` rows: about 16 items, 8 to 256

@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::{add_into, exp, reduce_chunk, row_chunk};
+use super::{add_into, exp, pool, reduce_chunk, row_chunk};
 
 /// Added to the variance before the square root (as in [`crate::model::layers::LayerNorm`]).
 pub const EPS: f32 = 1e-5;
@@ -17,13 +17,21 @@ pub struct NormSaved {
     pub rstd: Vec<f32>,
 }
 
+impl NormSaved {
+    /// Gives the buffers back to [`pool`].
+    pub fn recycle(self) {
+        pool::recycle(self.xhat);
+        pool::recycle(self.rstd);
+    }
+}
+
 /// `y = x̂·w + b` per row of `x` `(r × d)`, `d = w.len()`; `y` is overwritten.
 pub fn layer_norm(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) -> NormSaved {
     let d = w.len();
     let rows = x.len() / d;
     let mut saved = NormSaved {
-        xhat: vec![0.0; x.len()],
-        rstd: vec![0.0; rows],
+        xhat: pool::scratch(x.len()),
+        rstd: pool::scratch(rows),
     };
     let chunk = row_chunk(rows);
     y.par_chunks_mut(chunk * d)
