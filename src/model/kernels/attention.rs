@@ -143,23 +143,41 @@ fn fill_bias(pt: &mut [f32], m: usize, keys: Option<&[f32]>, causal: bool) {
 fn softmax_keys(pt: &mut [f32], m: usize, max: &mut [f32], sum: &mut [f32]) {
     max.fill(f32::NEG_INFINITY);
     for row in pt.chunks(m) {
-        for (m, &v) in max.iter_mut().zip(row) {
-            *m = m.max(v);
-        }
+        column_max(max, row);
     }
-    sum.fill(0.0);
+    exp_keys(pt, m, max, sum);
     for row in pt.chunks_mut(m) {
-        for ((r, top), t) in row.iter_mut().zip(max.iter()).zip(sum.iter_mut()) {
+        scale_row(row, sum);
+    }
+}
+
+/// `max = max(max, row)`, elementwise.
+#[inline(always)]
+fn column_max(max: &mut [f32], row: &[f32]) {
+    for (t, &v) in max.iter_mut().zip(row) {
+        *t = t.max(v);
+    }
+}
+
+/// `row *= by`, elementwise.
+#[inline(always)]
+fn scale_row(row: &mut [f32], by: &[f32]) {
+    for (r, t) in row.iter_mut().zip(by) {
+        *r *= t;
+    }
+}
+
+/// The exponentials of the scores `pt` (rows of `m`) less each query's `max`, in place, and
+/// `inv` = one over each query's sum of them.
+fn exp_keys(pt: &mut [f32], m: usize, max: &[f32], inv: &mut [f32]) {
+    inv.fill(0.0);
+    for row in pt.chunks_mut(m) {
+        for ((r, top), t) in row.iter_mut().zip(max).zip(inv.iter_mut()) {
             *r = exp(*r - top);
             *t += *r;
         }
     }
-    sum.iter_mut().for_each(|t| *t = 1.0 / *t);
-    for row in pt.chunks_mut(m) {
-        for (r, t) in row.iter_mut().zip(sum.iter()) {
-            *r *= t;
-        }
-    }
+    inv.iter_mut().for_each(|t| *t = 1.0 / *t);
 }
 
 /// Attention of `qkv` `(batch × tokens × 3·dim)` into `mixed` `(batch × tokens × dim)`
@@ -212,15 +230,19 @@ pub fn sequence(
             continue;
         }
         let hd = Head::gather(x, sh, h);
-        // Scores, key j's row over the queries i.
+        // Scores, key j's row over the queries i, and each query's largest.
+        max.fill(f32::NEG_INFINITY);
         for (j, row) in pt.chunks_mut(m).enumerate() {
             for c in 0..dh {
                 axpy(row, hd.k[j * dh + c] * scale, &hd.qt[c * m..][..m]);
             }
+            column_max(&mut max, row);
         }
-        softmax_keys(pt, m, &mut max, &mut sum);
+        exp_keys(pt, m, &max, &mut sum);
+        // Each row normalised while it is mixed into the output.
         ot.fill(0.0);
-        for (j, row) in pt.chunks(m).enumerate() {
+        for (j, row) in pt.chunks_mut(m).enumerate() {
+            scale_row(row, &sum);
             for c in 0..dh {
                 axpy(&mut ot[c * m..][..m], hd.v[j * dh + c], row);
             }
