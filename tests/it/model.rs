@@ -37,18 +37,24 @@ fn smoke_network() -> (VarMap, Network, Batch) {
 fn network(cfg: &ModelConfig) -> (VarMap, Network, Batch) {
     let varmap = VarMap::new();
     let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let (hk, hj, hp) = kinematic("human-bandai");
-    let (ak, aj, ap) = kinematic("dog-mann");
+    let (_, hj, hp) = kinematic("human-bandai");
+    let (_, aj, ap) = kinematic("dog-mann");
     let net = Network::new(cfg, (hj, hp), (aj, ap), vb).unwrap();
-    let batch = Batch {
-        human: domain(hj, 2, 16, 1),
-        animal: domain(aj, 2, 12, 5),
-        swapped_text: randn(&[2, 384], 9),
-        species_offsets: randn(&[2, aj + 1, 3], 11),
+    (varmap, net, random_batch(0))
+}
+
+/// A random batch of two windows a domain for that network, its values drawn from `seed`.
+fn random_batch(seed: u64) -> Batch {
+    let (hk, hj, _) = kinematic("human-bandai");
+    let (ak, aj, _) = kinematic("dog-mann");
+    Batch {
+        human: domain(hj, 2, 16, seed + 1),
+        animal: domain(aj, 2, 12, seed + 5),
+        swapped_text: randn(&[2, 384], seed + 9),
+        species_offsets: randn(&[2, aj + 1, 3], seed + 11),
         human_fk: hk,
         species_fk: ak,
-    };
-    (varmap, net, batch)
+    }
 }
 
 #[test]
@@ -152,16 +158,7 @@ fn a_step_run_again_on_kept_buffers_gives_the_same_gradients_bit_for_bit() {
     omg::model::weights::init_vars(&varmap, 23).unwrap();
     let (first, g1) = losses_and_gradients(&varmap, &net, &batch);
     // A batch of other values in between leaves them in the kept buffers.
-    let (hk, hj, _) = kinematic("human-bandai");
-    let (ak, aj, _) = kinematic("dog-mann");
-    let other = Batch {
-        human: domain(hj, 2, 16, 101),
-        animal: domain(aj, 2, 12, 105),
-        swapped_text: randn(&[2, 384], 109),
-        species_offsets: randn(&[2, aj + 1, 3], 111),
-        human_fk: hk,
-        species_fk: ak,
-    };
+    let other = random_batch(100);
     let (between, _) = losses_and_gradients(&varmap, &net, &other);
     assert_ne!(between.total, first.total, "the batch in between differs");
     let (again, g2) = losses_and_gradients(&varmap, &net, &batch);
