@@ -34,13 +34,19 @@ pub const MAX_DROP: f64 = 0.5;
 /// head at 0.8–0.96 of its height, where a person reading the prompt expects it well down.
 pub const BOW: f64 = 0.45;
 
+/// The deepest drop, as [`BOW`], when the prompt puts the head on the ground ("sniffs the
+/// ground", "grazes"): at [`BOW`] a deer's head stopped at its back's height, far above
+/// the ground it was asked to sniff. A neck that cannot pitch that far goes as far as it can.
+pub const GROUND: f64 = 0.8;
+
 /// The animal's head drops (metres, per frame) for source head heights `source` (÷ the
 /// source's standing height): below the upright level (the source's 90th percentile), beyond
 /// [`THRESHOLD`], times [`GAIN`], at most [`MAX_DROP`], of `head_height` (the animal's head
-/// height at rest, metres). When `bow` (the prompt asks for the head to go down) and the source
-/// does drop its head, the drops are scaled up so the deepest reaches [`BOW`] of `head_height`,
-/// keeping their timing.
-pub fn drops(source: &[f32], head_height: f64, bow: bool) -> Vec<f64> {
+/// height at rest, metres). When the prompt asks for the head to go down, `depth` is the
+/// deepest drop it asks for ([`BOW`] or [`GROUND`], a fraction of `head_height`; see
+/// [`depth`]), and where the source does drop its head, the drops are scaled up so the deepest
+/// reaches it, keeping their timing.
+pub fn drops(source: &[f32], head_height: f64, depth: Option<f64>) -> Vec<f64> {
     if source.is_empty() {
         return Vec::new();
     }
@@ -55,11 +61,21 @@ pub fn drops(source: &[f32], head_height: f64, bow: bool) -> Vec<f64> {
         })
         .collect();
     let deepest = out.iter().copied().fold(0.0, f64::max);
-    if bow && deepest > 0.0 && deepest < BOW * head_height {
-        let k = BOW * head_height / deepest;
-        out.iter_mut().for_each(|d| *d *= k);
+    if let Some(depth) = depth {
+        if deepest > 0.0 && deepest < depth * head_height {
+            let k = depth * head_height / deepest;
+            out.iter_mut().for_each(|d| *d *= k);
+        }
     }
     out
+}
+
+/// The deepest head drop a prompt with these cues asks for: none unless it lowers the head;
+/// [`GROUND`] when it names the ground or what is on it, else [`BOW`].
+pub fn depth(cues: &crate::text::cues::Cues) -> Option<f64> {
+    use crate::text::cues::Action;
+    cues.has(Action::HeadDown)
+        .then_some(if cues.ground { GROUND } else { BOW })
 }
 
 /// `clip` with the head lowered by `drops` (metres per frame; frames past its end keep its
@@ -169,12 +185,26 @@ mod tests {
     }
 
     #[test]
+    fn sniffing_and_grazing_go_to_the_ground_and_a_bow_does_not() {
+        use crate::text::cues::cues;
+        let at = |p: &str| depth(&cues(p));
+        assert_eq!(at("a deer bends down to sniff the ground"), Some(GROUND));
+        assert_eq!(at("a goat lowers its head to graze"), Some(GROUND));
+        assert_eq!(at("the horse bows its head"), Some(BOW));
+        assert_eq!(
+            at("a dog sits on the ground"),
+            None,
+            "no lowered head asked for"
+        );
+    }
+
+    #[test]
     fn a_bow_lowers_the_head_by_its_share_and_nothing_else() {
         // Upright at 1.7 standing heights, bowing to 1.3 for the middle frames.
         let src: Vec<f32> = (0..40)
             .map(|f| if (15..25).contains(&f) { 1.3 } else { 1.7 })
             .collect();
-        let d = drops(&src, 0.5, false);
+        let d = drops(&src, 0.5, None);
         assert_eq!(d[0], 0.0);
         let want = (GAIN * (0.4 - THRESHOLD)).min(MAX_DROP) * 0.5;
         assert!((d[20] - want).abs() < 1e-6, "{} (want {want})", d[20]);
@@ -183,11 +213,14 @@ mod tests {
         let shallow: Vec<f32> = (0..40)
             .map(|f| if (15..25).contains(&f) { 1.64 } else { 1.7 })
             .collect();
-        let (plain, asked) = (drops(&shallow, 0.5, false), drops(&shallow, 0.5, true));
+        let (plain, asked) = (drops(&shallow, 0.5, None), drops(&shallow, 0.5, Some(BOW)));
         assert!(plain[20] > 0.0 && plain[20] < BOW * 0.5);
         assert!((asked[20] - BOW * 0.5).abs() < 1e-9 && asked[0] == 0.0);
-        assert!(drops(&[1.7; 40], 0.5, true).iter().all(|&d| d == 0.0));
-        assert_eq!(drops(&src, 0.5, true), d, "a deep bow needs no help");
+        assert!(drops(&[1.7; 40], 0.5, Some(BOW)).iter().all(|&d| d == 0.0));
+        assert_eq!(drops(&src, 0.5, Some(BOW)), d, "a deep bow needs no help");
+        // Sniffing the ground goes deeper than a bow.
+        let sniff = drops(&shallow, 0.5, Some(GROUND));
+        assert!((sniff[20] - GROUND * 0.5).abs() < 1e-9 && sniff[0] == 0.0);
         for name in ["dog", "horse", "goat"] {
             let skeleton = species::find(name).unwrap().skeleton().unwrap();
             let root = skeleton.joints()[0].offset;

@@ -225,8 +225,8 @@ fn generate_in(
     if source.mirrored() {
         clip = mirror::mirror(&skeleton, &clip)?;
     }
-    let bow = cues(&req.prompt).has(Action::HeadDown);
-    let clip = transfer.apply(ck, &skeleton, &clip, frames, bow)?;
+    let depth = head::depth(&cues(&req.prompt));
+    let clip = transfer.apply(ck, &skeleton, &clip, frames, depth)?;
     let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     let mut clip = post::ground(&skeleton, &clip);
@@ -390,14 +390,14 @@ enum Transfer {
 
 impl Transfer {
     /// `clip` (the first `frames` decoded frames on `skeleton`) with the transfer applied;
-    /// `bow`: the prompt asks for the head to go down (see [`head::drops`]).
+    /// `depth`: how deep the prompt asks the head to go down, if it does (see [`head::drops`]).
     fn apply(
         self,
         ck: &Checkpoint,
         skeleton: &Skeleton,
         clip: &Clip,
         frames: usize,
-        bow: bool,
+        depth: Option<f64>,
     ) -> Result<Clip> {
         let nonempty = |t: Option<Vec<[f32; 4]>>| t.filter(|t| !t.is_empty());
         match self {
@@ -418,7 +418,7 @@ impl Transfer {
                 }
                 if let Some(source) = heads.filter(|h| !h.is_empty()) {
                     let n = source.len().min(frames);
-                    let drops = head::drops(&source[..n], head::rest_height(skeleton), bow);
+                    let drops = head::drops(&source[..n], head::rest_height(skeleton), depth);
                     clip = head::lower(skeleton, &clip, &drops)?;
                 }
                 match nonempty(track) {

@@ -102,6 +102,9 @@ pub struct Cues {
     actions: u16,
     /// The side named last, if any.
     pub side: Option<Side>,
+    /// The text names the ground or what is on it ("sniffs the ground", "grazes"): a lowered
+    /// head goes all the way down.
+    pub ground: bool,
 }
 
 impl Cues {
@@ -109,6 +112,7 @@ impl Cues {
     pub const NONE: Cues = Cues {
         actions: 0,
         side: None,
+        ground: false,
     };
 
     /// Whether the text names `a`.
@@ -264,6 +268,11 @@ const NOT_A_PATH: &[&str] = &[
     "turning", "pivots",
 ];
 
+/// Words that put a lowered head on the ground: sniffing and grazing are done there.
+const GROUND: &[&str] = &[
+    "sniff", "sniffs", "sniffing", "graze", "grazes", "grazing", "ground", "floor", "grass",
+];
+
 /// Words naming an animal's front limbs: raising both of them is rearing up.
 const FORELIMBS: &[&str] = &["paws", "forepaws", "forelegs", "hooves", "front"];
 
@@ -275,7 +284,10 @@ pub fn cues(text: &str) -> Cues {
         .split(|c: char| !(c.is_alphanumeric() || c == '-'))
         .filter(|w| !w.is_empty())
         .collect();
-    let mut out = Cues::default();
+    let mut out = Cues {
+        ground: words.iter().any(|w| GROUND.contains(w)),
+        ..Cues::default()
+    };
     for w in &words {
         if let Some(&(_, a)) = WORDS.iter().find(|(k, _)| k == w) {
             out.add(a);
