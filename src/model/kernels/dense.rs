@@ -4,7 +4,7 @@ use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2};
 use rayon::prelude::*;
 
-use super::{add_into, reduce_chunk};
+use super::{add_into, reduce_chunk, small};
 
 /// Rows per parallel work item of a product with the weights: every item packs the whole weight
 /// matrix again (`matrixmultiply`), so items are larger than for row-wise kernels.
@@ -38,6 +38,16 @@ pub fn forward_serial(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     for row in y.chunks_mut(o) {
         row.copy_from_slice(b);
     }
+    if small::fits(o) {
+        let mut wt = vec![0f32; i * o];
+        for (c, wr) in w.chunks_exact(i).enumerate() {
+            for (k, v) in wr.iter().enumerate() {
+                wt[k * o + c] = *v;
+            }
+        }
+        small::matmul(x, &wt, o, y, true);
+        return;
+    }
     let wt = view(w, o, i).reversed_axes();
     general_mat_mul(1.0, &view(x, r, i), &wt, 1.0, &mut view_mut(y, r, o));
 }
@@ -50,6 +60,10 @@ pub fn backward_input(g: &[f32], w: &[f32], o: usize, dx: &mut [f32]) {
     dx.par_chunks_mut(rows * i)
         .zip(g.par_chunks(rows * o))
         .for_each(|(dxc, gc)| {
+            if small::fits(i) {
+                small::matmul(gc, w, i, dxc, false);
+                return;
+            }
             let r = gc.len() / o;
             general_mat_mul(1.0, &view(gc, r, o), &wv, 0.0, &mut view_mut(dxc, r, i));
         });
@@ -67,13 +81,17 @@ pub fn backward_params(x: &[f32], g: &[f32], dw: &mut [f32], db: &mut [f32]) {
         .map(|(gc, xc)| {
             let r = gc.len() / o;
             let mut pw = vec![0f32; o * i];
-            general_mat_mul(
-                1.0,
-                &view(gc, r, o).t(),
-                &view(xc, r, i),
-                0.0,
-                &mut view_mut(&mut pw, o, i),
-            );
+            if small::fits(i) {
+                small::matmul_at(gc, xc, o, i, &mut pw);
+            } else {
+                general_mat_mul(
+                    1.0,
+                    &view(gc, r, o).t(),
+                    &view(xc, r, i),
+                    0.0,
+                    &mut view_mut(&mut pw, o, i),
+                );
+            }
             let mut pb = vec![0f32; o];
             for row in gc.chunks(o) {
                 add_into(&mut pb, row);

@@ -14,12 +14,18 @@
 //! - [`stack`]: a whole transformer stack's forward pass over many short sequences, for
 //!   inference.
 //! - [`pool`]: buffers kept from one training step for the next.
+//! - [`small`]: products with a narrow second operand, without packing (AVX2/FMA).
 
 pub mod attention;
 pub mod dense;
 pub mod kinematics;
 pub mod norm;
 pub mod pool;
+#[cfg(target_arch = "x86_64")]
+pub mod small;
+#[cfg(not(target_arch = "x86_64"))]
+#[path = "small_none.rs"]
+pub mod small;
 pub mod stack;
 
 /// Rows per parallel work item of a row-wise kernel over `rows` rows: about 16 items, 8 to 256
