@@ -15,8 +15,10 @@
 //! - [`root`]: the source's heading put on the animal.
 //! - [`limbs`]: the source's raised hand or foot put on the matching paw.
 //! - [`head`]: the source's bow put on the animal's neck.
+//! - [`floor`]: tails and heads kept above the floor.
 
 pub mod checkpoint;
+pub mod floor;
 pub mod head;
 pub mod human;
 pub mod latent;
@@ -233,6 +235,7 @@ fn generate_in(
     if req.clean_feet {
         clip = steps::plant(&skeleton, &clip);
     }
+    let mut clip = floor::clear(&skeleton, &clip)?;
     if req.in_place {
         clip = post::in_place(&clip);
     }

@@ -65,7 +65,13 @@ pub const STILL: f32 = 0.05;
 
 /// The actions whose captions [`Library::rank`] holds to the window's motion
 /// ([`Library::shows`]).
-pub const SHOWN: [Action; 3] = [Action::Backward, Action::Rear, Action::Stand];
+pub const SHOWN: [Action; 4] = [Action::Backward, Action::Rear, Action::Stand, Action::Turn];
+
+/// Heading change (radians, about 46°; mean headings over the first and last tenth of the
+/// window) a window must show for its caption's "turns" to count (the semantic suite's bar for
+/// a turn is 45°): a few dog captures captioned as turning swing back from their turn and end
+/// less than 40° off their first heading.
+pub const TURN: f32 = 0.8;
 
 /// What a library is searched with: the prompt's human version as embedded, and its action cues.
 #[derive(Clone, Copy, Debug)]
@@ -299,8 +305,8 @@ impl Library {
     /// root heights behind its first heading by its end; [`Action::Rear`], both front limb ends
     /// [`REAR_RISE`] standing heights over the lower hind one for [`REAR_FRAMES`] frames on end;
     /// [`Action::Stand`], a mean root speed over half-second spans under [`STILL`] median root
-    /// heights per second. `None` for other actions, or when the library keeps no track for
-    /// the entry.
+    /// heights per second; [`Action::Turn`], a heading change of at least [`TURN`] either way.
+    /// `None` for other actions, or when the library keeps no track for the entry.
     pub fn shows(&self, i: usize, a: Action) -> Option<bool> {
         match a {
             Action::Stand => {
@@ -321,6 +327,15 @@ impl Library {
                 // Facing (sin h, cos h) in x, z.
                 let forward = (b[0] - a[0]) * a[2].sin() + (b[1] - a[1]) * a[2].cos();
                 Some(forward <= -BACKSTEP * height)
+            }
+            Action::Turn => {
+                // Mean headings over the first and last tenth: a window that turns and is
+                // still swinging back at its end shows the turn it settles on.
+                let t = self.track(i, 0).filter(|t| t.len() > 1)?;
+                let tenth = (t.len() / 10).max(1);
+                let mean = |r: &[[f32; 4]]| r.iter().map(|x| x[2]).sum::<f32>() / r.len() as f32;
+                let change = mean(&t[t.len() - tenth..]) - mean(&t[..tenth]);
+                Some(change.abs() >= TURN)
             }
             Action::Rear => {
                 // Over the lower hind limb end rather than the floor: some captures stand on a
