@@ -68,9 +68,10 @@ pub const STILL: f32 = 0.05;
 pub const SHOWN: [Action; 4] = [Action::Backward, Action::Rear, Action::Stand, Action::Turn];
 
 /// Heading change (radians, about 46°; mean headings over the first and last tenth of the
-/// window) a window must show for its caption's "turns" to count (the semantic suite's bar for
-/// a turn is 45°): a few dog captures captioned as turning swing back from their turn and end
-/// less than 40° off their first heading.
+/// window) a window must show for its caption's "turns" to count, when the prompt asks for a
+/// turn while walking or running and nothing else (the semantic suite's bar for a turn is 45°):
+/// a few dog captures captioned as turning swing back from their turn and end less than 40° off
+/// their first heading.
 pub const TURN: f32 = 0.8;
 
 /// What a library is searched with: the prompt's human version as embedded, and its action cues.
@@ -214,10 +215,17 @@ impl Library {
                 // "Stands in place, then strolls forward" asks for a sequence, whose window is
                 // not still throughout.
                 let moving = query.cues.actions().any(Action::moves);
+                // "Sidesteps, sits and then turns left" asks for a sequence whose turn is one
+                // part: its windows turn less, and their captions are taken at their word.
+                let sequence = query
+                    .cues
+                    .actions()
+                    .any(|b| !matches!(b, Action::Turn | Action::Walk | Action::Run));
                 let unshown: Vec<Action> = SHOWN
                     .into_iter()
                     .filter(|&a| query.cues.has(a) && self.cues[i].iter().any(|c| c.has(a)))
                     .filter(|&a| !(a == Action::Stand && moving))
+                    .filter(|&a| !(a == Action::Turn && sequence))
                     .filter(|&a| self.shows(i, a) == Some(false))
                     .collect();
                 e.rows
@@ -480,6 +488,35 @@ mod tests {
             .map(|m| m.entry)
             .collect();
         assert_eq!(order, [0, 2, 3, 1]);
+    }
+
+    #[test]
+    fn a_window_turns_only_if_it_settles_off_its_first_heading_unless_the_turn_ends_a_sequence() {
+        // Two 40-frame windows captioned as turning right: the first turns 90° and swings back
+        // to 30°, the second turns 60° and holds it; the first's caption fits better.
+        let mut lib = captioned(
+            &[(0.95, 40), (0.9, 40)],
+            &["turns to the right", "turns to the right"],
+        );
+        let paths: [fn(f32) -> f32; 2] = [
+            |f| match f < 20.0 {
+                true => -1.57 * f / 20.0,
+                false => -1.57 + 1.05 * (f - 20.0) / 19.0,
+            },
+            |f| -1.05 * f / 39.0,
+        ];
+        for (k, path) in paths.into_iter().enumerate() {
+            lib.entries[k].track = Some(40 * k);
+            lib.tracks
+                .extend((0..40).flat_map(|f| [0.0, 0.0, path(f as f32), 0.5]));
+        }
+        assert_eq!(lib.shows(0, Action::Turn), Some(false));
+        assert_eq!(lib.shows(1, Action::Turn), Some(true));
+        let first = |text: &str| lib.rank(&Query::new(&[1.0, 0.0], text), 40)[0].entry;
+        assert_eq!(first("a dog turns to the right"), 1);
+        // Asked for a sit and then the turn, the turn is one part of a sequence: the better
+        // caption is taken at its word.
+        assert_eq!(first("a dog sits, then turns to the right"), 0);
     }
 
     #[test]

@@ -7,6 +7,7 @@ mod data;
 mod eval;
 mod farm;
 mod fixtures;
+mod floor;
 mod golden;
 mod import;
 mod model;
