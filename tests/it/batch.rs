@@ -13,7 +13,7 @@ use omg::data::canonical;
 use omg::io::bvh;
 use omg::motion::fk;
 
-use super::util::{data_dir, have_text_model, omg, scratch, text, tree};
+use super::util::{data_dir, generate_bvh, have_text_model, omg, scratch, text, tree};
 
 fn write(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
     let p = dir.join(name);
@@ -62,9 +62,7 @@ fn text_only_rollouts_vary_by_seed_and_repeat_exactly() {
     }
     let dir = scratch();
     let run = |seed: &str, name: &str| {
-        let out = dir.path().join(name);
-        let r = omg(&[
-            "generate",
+        let args = [
             "a dog trots forward",
             "--species",
             "dog",
@@ -73,12 +71,8 @@ fn text_only_rollouts_vary_by_seed_and_repeat_exactly() {
             seed,
             "--formats",
             "bvh",
-            "-o",
-            out.to_str().unwrap(),
-        ]);
-        assert!(r.status.success(), "{}", text(&r));
-        let m = Manifest::read(&out.join("manifest.json")).unwrap();
-        let file = bvh::read(&out.join(&m.tasks[0].files[0].path), Default::default()).unwrap();
+        ];
+        let file = generate_bvh(&args, &dir.path().join(name));
         fk::positions(&file.skeleton, &file.clip)
     };
     let (plain, a, b) = (run("0", "s0"), run("1", "s1"), run("1", "s1-again"));

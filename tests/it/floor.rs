@@ -3,12 +3,10 @@
 //! under it (a lying lion's tail tip 0.52 m, a rearing horse's head 0.69 m, before
 //! `generate::floor`). Needs the text model (skipped with a reason otherwise).
 
-use omg::batch::manifest::Manifest;
 use omg::generate::floor::free_chains;
-use omg::io::bvh;
 use omg::motion::fk;
 
-use super::util::{have_text_model, omg, scratch, text};
+use super::util::{generate_bvh, have_text_model, scratch};
 
 #[test]
 fn tails_and_heads_stay_above_the_floor() {
@@ -20,20 +18,8 @@ fn tails_and_heads_stay_above_the_floor() {
         ("a lion lies down", "lion"),
         ("the horse rears up", "horse"),
     ] {
-        let out = dir.path().join(species);
-        let r = omg(&[
-            "generate",
-            prompt,
-            "--species",
-            species,
-            "--formats",
-            "bvh",
-            "-o",
-            out.to_str().unwrap(),
-        ]);
-        assert!(r.status.success(), "{}", text(&r));
-        let m = Manifest::read(&out.join("manifest.json")).unwrap();
-        let file = bvh::read(&out.join(&m.tasks[0].files[0].path), Default::default()).unwrap();
+        let args = ["--species", species, "--formats", "bvh"];
+        let file = generate_bvh(&[&[prompt], &args[..]].concat(), &dir.path().join(species));
         // The species' own skeleton (with its roles) for the chains; the file's for the pose.
         let skeleton = omg::species::find(species).unwrap().skeleton().unwrap();
         let chains = free_chains(&skeleton);

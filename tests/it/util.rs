@@ -280,3 +280,12 @@ pub fn walker() -> (Skeleton, Clip) {
     }
     (skeleton, Clip::new(fps, 14, root, rotations).unwrap())
 }
+
+/// Runs `omg generate` with `args` (prompt and options, `--formats bvh` among them) into `out`,
+/// asserts it succeeded, and reads back the BVH of its one task.
+pub fn generate_bvh(args: &[&str], out: &Path) -> omg::io::bvh::BvhFile {
+    let r = omg(&[&["generate"], args, &["-o", out.to_str().unwrap()]].concat());
+    assert!(r.status.success(), "{}", text(&r));
+    let m = omg::batch::manifest::Manifest::read(&out.join("manifest.json")).unwrap();
+    omg::io::bvh::read(&out.join(&m.tasks[0].files[0].path), Default::default()).unwrap()
+}
