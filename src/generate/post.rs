@@ -84,6 +84,25 @@ pub fn in_place(clip: &Clip) -> Clip {
     with_root(clip, root)
 }
 
+/// A captured animal's `clip` (its path already scaled by `size`, the species' standing height
+/// over the captured animal's) played √`size` times slower when `size` is over 1: lengths scale
+/// by `size`, so at the same Froude number v² / (g h) times scale by √`size` (a dog's gallop on a
+/// horse had covered 17 m/s at the dog's stride rate; now 8.6 m/s). Only the frame rate changes,
+/// so the frames stay the capture's. Smaller species keep the capture's timing: a faster one
+/// would need more motion than the window holds.
+pub fn dynamic_timing(clip: &Clip, size: f64) -> Clip {
+    if size <= 1.0 {
+        return clip.clone();
+    }
+    Clip::from_parts(
+        clip.fps() / size.sqrt(),
+        clip.joint_count(),
+        clip.root_translation().to_vec(),
+        clip.rotations().to_vec(),
+        clip.animated_offsets().to_vec(),
+    )
+}
+
 fn with_root(clip: &Clip, root: Vec<DVec3>) -> Clip {
     Clip::from_parts(
         clip.fps(),
@@ -167,6 +186,21 @@ mod tests {
             .map(|i| DVec3::new(0.0, 1.0, 0.1 * i as f64))
             .collect();
         Clip::new(20.0, 1, root, vec![DQuat::IDENTITY; frames]).unwrap()
+    }
+
+    #[test]
+    fn a_bigger_species_plays_a_capture_slower_and_a_smaller_one_as_it_is() {
+        let clip = line(40);
+        let slow = dynamic_timing(&clip, 4.0);
+        assert_eq!(slow.fps(), clip.fps() / 2.0);
+        assert_eq!(slow.root_translation(), clip.root_translation());
+        assert_eq!(slow.rotations(), clip.rotations());
+        assert_eq!(dynamic_timing(&clip, 0.5).fps(), clip.fps());
+        // Resampled at the capture's rate, the slow clip covers half the path in the same time.
+        let out = resample_exact(&slow, clip.fps(), 40).unwrap();
+        let end = out.root_translation()[39].distance(out.root_translation()[0]);
+        let full = clip.root_translation()[39].distance(clip.root_translation()[0]);
+        assert!((end / full - 0.5).abs() < 0.05, "{end} of {full}");
     }
 
     #[test]
