@@ -59,56 +59,50 @@ pub fn clear(skeleton: &Skeleton, clip: &Clip) -> Result<Clip> {
     let Some(across) = skeleton.roles().and_then(|r| r.across) else {
         return Ok(clip.clone());
     };
+    let rest = fk::rest_world(skeleton);
+    let right = body_right(&rest, across);
+    // Every frame's world pose, once: the chains are disjoint, so lifting one moves no other.
+    let poses: Vec<Vec<Transform>> = (0..clip.frames())
+        .map(|f| {
+            let mut w = Vec::new();
+            fk::pose_world(skeleton, clip, f, &mut w);
+            w
+        })
+        .collect();
     let joints = clip.joint_count();
     let mut rotations = clip.rotations().to_vec();
-    let mut w = Vec::new();
     for chain in free_chains(skeleton) {
         let members = subtree(skeleton, chain);
-        let rest = fk::rest_world(skeleton);
-        let right = body_right(&rest, across);
+        let low =
+            |w: &[Transform], axis: DVec3, a: f64| lowest(skeleton, w, chain, &members, axis, a);
         // The pitch that lifts the chain's tip at rest.
-        let way = if lowest(skeleton, &rest, chain, &members, right, 0.2)
-            >= lowest(skeleton, &rest, chain, &members, -right, 0.2)
-        {
+        let way = if low(&rest, right, 0.2) >= low(&rest, -right, 0.2) {
             1.0
         } else {
             -1.0
         };
-        let current = Clip::new(
-            clip.fps(),
-            joints,
-            clip.root_translation().to_vec(),
-            rotations.clone(),
-        )?;
-        let angles: Vec<f64> = (0..clip.frames())
-            .map(|f| {
-                fk::pose_world(skeleton, &current, f, &mut w);
-                let axis = body_right(&w, across) * way;
-                let low = |a: f64| lowest(skeleton, &w, chain, &members, axis, a);
-                let under = -low(0.0);
+        let axis = |w: &[Transform]| body_right(w, across) * way;
+        let angles: Vec<f64> = poses
+            .iter()
+            .map(|w| {
+                let ax = axis(w);
+                let under = -low(w, ax, 0.0);
                 if under <= 0.0 {
                     0.0
                 } else {
-                    reach(low, under)
+                    reach(|a| low(w, ax, a), under)
                 }
             })
             .collect();
         if angles.iter().all(|&a| a == 0.0) {
             continue;
         }
-        let parent = skeleton.joints()[chain.0].parent;
-        for (f, &angle) in spread(&angles, spread_frames(clip.fps()))
-            .iter()
-            .enumerate()
-        {
-            if angle == 0.0 {
-                continue;
+        let spread = spread(&angles, spread_frames(clip.fps()));
+        for (f, (w, &angle)) in poses.iter().zip(&spread).enumerate() {
+            if angle != 0.0 {
+                rotations[f * joints + chain.0] =
+                    fk::turned_local(skeleton, w, chain, axis(w), angle);
             }
-            fk::pose_world(skeleton, &current, f, &mut w);
-            let axis = body_right(&w, across) * way;
-            let up = parent.map_or(DQuat::IDENTITY, |p| w[p.0].rotation);
-            let world = DQuat::from_axis_angle(axis, angle) * w[chain.0].rotation;
-            rotations[f * joints + chain.0] = (up.inverse() * world).normalize();
         }
     }
     Clip::new(

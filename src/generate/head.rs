@@ -93,19 +93,15 @@ pub fn lower(skeleton: &Skeleton, clip: &Clip, drops: &[f64]) -> Result<Clip> {
         return Ok(clip.clone());
     }
     let head = roles.primal[3];
-    let parent = skeleton.joints()[neck.0].parent;
-    // The head's height when the neck pitches by `angle` about world `axis` in pose `w`, and
-    // the neck's new local rotation.
+    // The head's height when the neck pitches by `angle` about world `axis` in pose `w`.
     let pitched = |w: &[Transform], axis: DVec3, angle: f64| {
-        let up = parent.map_or(DQuat::IDENTITY, |p| w[p.0].rotation);
         let rot = DQuat::from_axis_angle(axis, angle) * w[neck.0].rotation;
-        let y = w[neck.0].translation.y + (rot * skeleton.joints()[head.0].offset).y;
-        (y, (up.inverse() * rot).normalize())
+        w[neck.0].translation.y + (rot * skeleton.joints()[head.0].offset).y
     };
     // The pitch direction that lowers the head at rest.
     let rest = fk::rest_world(skeleton);
     let right = body_right(&rest, across);
-    let way = if pitched(&rest, right, 0.3).0 < pitched(&rest, -right, 0.3).0 {
+    let way = if pitched(&rest, right, 0.3) < pitched(&rest, -right, 0.3) {
         1.0
     } else {
         -1.0
@@ -120,8 +116,8 @@ pub fn lower(skeleton: &Skeleton, clip: &Clip, drops: &[f64]) -> Result<Clip> {
         }
         fk::pose_world(skeleton, clip, f, &mut w);
         let axis = body_right(&w, across) * way;
-        let angle = reach(|a| -pitched(&w, axis, a).0, want);
-        rotations[f * joints + neck.0] = pitched(&w, axis, angle).1;
+        let angle = reach(|a| -pitched(&w, axis, a), want);
+        rotations[f * joints + neck.0] = fk::turned_local(skeleton, &w, neck, axis, angle);
     }
     Clip::new(
         clip.fps(),

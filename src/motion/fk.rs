@@ -56,6 +56,21 @@ pub fn pose_world(skeleton: &Skeleton, clip: &Clip, frame: usize, out: &mut Vec<
     }
 }
 
+/// The local rotation of `joint` that turns it, and everything below it, by `angle` radians
+/// about world `axis` from world pose `w` (the parent's world rotation kept).
+pub fn turned_local(
+    skeleton: &Skeleton,
+    w: &[Transform],
+    joint: JointId,
+    axis: DVec3,
+    angle: f64,
+) -> DQuat {
+    let up = skeleton.joints()[joint.0]
+        .parent
+        .map_or(DQuat::IDENTITY, |p| w[p.0].rotation);
+    (up.inverse() * (DQuat::from_axis_angle(axis, angle) * w[joint.0].rotation)).normalize()
+}
+
 /// World transforms of every joint at every frame, frame-major (`frames × joints`).
 pub fn world_transforms(skeleton: &Skeleton, clip: &Clip) -> Vec<Transform> {
     let mut all = Vec::with_capacity(clip.frames() * skeleton.len());

@@ -39,13 +39,7 @@ pub fn forward_serial(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
         row.copy_from_slice(b);
     }
     if small::fits(o) {
-        let mut wt = vec![0f32; i * o];
-        for (c, wr) in w.chunks_exact(i).enumerate() {
-            for (k, v) in wr.iter().enumerate() {
-                wt[k * o + c] = *v;
-            }
-        }
-        small::matmul(x, &wt, o, y, true);
+        small::matmul_wt(x, w, o, y, true);
         return;
     }
     let wt = view(w, o, i).reversed_axes();

@@ -33,15 +33,14 @@ pub fn fits(n: usize) -> bool {
     n > 0 && n <= MAX_WIDTH && n % TILE == 0 && available()
 }
 
-/// `b` (`k × n`, row-major) as `n / TILE` column tiles, each `k` rows of two vectors.
-fn tiles(b: &[f32], n: usize) -> Vec<[f32x8; 2]> {
-    let k = b.len() / n;
+/// A `k × n` second operand, read by `at(row, column)`, as `n / TILE` column tiles, each `k`
+/// rows of two vectors.
+fn tiles(k: usize, n: usize, at: impl Fn(usize, usize) -> f32) -> Vec<[f32x8; 2]> {
     let mut out = Vec::with_capacity(k * n / 8);
     for t in 0..n / TILE {
-        for row in b.chunks_exact(n) {
-            let s = &row[t * TILE..(t + 1) * TILE];
-            let lo: [f32; 8] = s[..8].try_into().expect("8 values");
-            let hi: [f32; 8] = s[8..].try_into().expect("8 values");
+        for row in 0..k {
+            let lo: [f32; 8] = std::array::from_fn(|j| at(row, t * TILE + j));
+            let hi: [f32; 8] = std::array::from_fn(|j| at(row, t * TILE + 8 + j));
             out.push([cast(lo), cast(hi)]);
         }
     }
@@ -51,15 +50,26 @@ fn tiles(b: &[f32], n: usize) -> Vec<[f32x8; 2]> {
 /// `c (m × n) = a (m × k) · b (k × n)`, or `c += a · b` with `accumulate`; all row-major, `n` a
 /// multiple of [`TILE`] (see [`fits`]). Panics without AVX2 ([`available`]).
 pub fn matmul(a: &[f32], b: &[f32], n: usize, c: &mut [f32], accumulate: bool) {
-    let simd = V3::try_new().expect("small::matmul needs AVX2 and FMA (see small::available)");
     let k = b.len() / n;
+    rows(a, k, &tiles(k, n, |r, j| b[r * n + j]), n, c, accumulate);
+}
+
+/// [`matmul`] with the second operand given transposed: `c (m × n) (+)= a (m × k) · wᵀ` for `w`
+/// `(n × k)`, a dense layer's weights in candle's `(out, in)` layout.
+pub fn matmul_wt(a: &[f32], w: &[f32], n: usize, c: &mut [f32], accumulate: bool) {
+    let k = w.len() / n;
+    rows(a, k, &tiles(k, n, |r, j| w[j * k + r]), n, c, accumulate);
+}
+
+/// The products of [`matmul`] once the second operand is in tiles.
+fn rows(a: &[f32], k: usize, tiles: &[[f32x8; 2]], n: usize, c: &mut [f32], accumulate: bool) {
+    let simd = V3::try_new().expect("small products need AVX2 and FMA (see small::available)");
     assert_eq!(a.len() / k.max(1) * n, c.len(), "a, b and c disagree");
-    let tiles = tiles(b, n);
     simd.vectorize(Rows {
         simd,
         a,
         k,
-        tiles: &tiles,
+        tiles,
         n,
         c,
         accumulate,
@@ -289,6 +299,11 @@ mod tests {
             let mut c = vec![f32::NAN; m * n];
             matmul(&a, &b, n, &mut c, false);
             close(&c, &naive(&a, &b, m, k, n));
+            // The same with b given transposed, as a layer's weights are.
+            let bt: Vec<f32> = (0..n * k).map(|x| b[(x % k) * n + x / k]).collect();
+            let mut ct = vec![f32::NAN; m * n];
+            matmul_wt(&a, &bt, n, &mut ct, false);
+            assert_eq!(ct, c);
             let start = test_values(m * n, 3, 2.0);
             let mut c = start.clone();
             matmul(&a, &b, n, &mut c, true);

@@ -23,6 +23,11 @@ pub fn matmul(_a: &[f32], _b: &[f32], _n: usize, _c: &mut [f32], _accumulate: bo
 }
 
 /// Not on this CPU: callers check [`fits`] first.
+pub fn matmul_wt(_a: &[f32], _w: &[f32], _n: usize, _c: &mut [f32], _accumulate: bool) {
+    unreachable!("small::matmul_wt called where small::fits is false")
+}
+
+/// Not on this CPU: callers check [`fits`] first.
 pub fn matmul_at(_a: &[f32], _b: &[f32], _m: usize, _n: usize, _c: &mut [f32]) {
     unreachable!("small::matmul_at called where small::fits is false")
 }
