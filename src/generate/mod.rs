@@ -432,6 +432,7 @@ impl Transfer {
                 match nonempty(track) {
                     Some(track) => {
                         let scale = root::froude_scale(skeleton, &ck.human.skeleton);
+                        let track = root::steady(&track, canonical::FPS);
                         root::follow_path(skeleton, &clip, &track, scale)
                     }
                     None => Ok(clip),

@@ -50,6 +50,53 @@ pub fn follow_track(
     follow(skeleton, clip, source, scale, true)
 }
 
+/// Standard deviation of [`steady`]'s smoothing of a person's path, seconds: about a third of
+/// a human stride (two steps, ~1.1 s), so the sway and surge of each step (1–2 Hz) go and what
+/// the walk does over a second or more (speed, curves, stops) stays.
+pub const STEADY_SECONDS: f64 = 0.35;
+
+/// A person's root `track` (rows of [`track`], `fps` frames per second) with its steps taken
+/// out of the path: x and z low-passed by a Gaussian of [`STEADY_SECONDS`], the track continued
+/// past each end by its point reflection through that end (so the first and last rows stay
+/// where they are and a steady walk keeps its speed to the last frame); heading and height as
+/// they are. A person's pelvis sways sideways and surges forward with every step (a walk at
+/// 0.88 m/s on the dog varied by ±0.17 m/s frame to frame, now ±0.03, a captured dog's by ±0.10); a
+/// four-legged body carried on that path jerked as no animal does. The heading needs none of
+/// this: hips and shoulders counter-rotate, and their mean yaws by about 1.5° a step.
+pub fn steady(track: &[[f32; 4]], fps: f64) -> Vec<[f32; 4]> {
+    let n = track.len() as i64;
+    if n == 0 {
+        return Vec::new();
+    }
+    let sigma = STEADY_SECONDS * fps;
+    let reach = (3.0 * sigma).ceil() as i64;
+    let weights: Vec<f64> = (-reach..=reach)
+        .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
+        .collect();
+    let total: f64 = weights.iter().sum();
+    let value = |g: i64, c: usize| -> f64 {
+        let at = |i: i64| track[i as usize][c] as f64;
+        match g {
+            g if g < 0 => 2.0 * at(0) - at((-g).min(n - 1)),
+            g if g >= n => 2.0 * at(n - 1) - at((2 * (n - 1) - g).max(0)),
+            g => at(g),
+        }
+    };
+    (0..n)
+        .map(|i| {
+            let mut row = track[i as usize];
+            for (c, out) in row.iter_mut().enumerate().take(2) {
+                let sum: f64 = (-reach..=reach)
+                    .zip(&weights)
+                    .map(|(k, w)| w * value(i + k, c))
+                    .sum();
+                *out = (sum / total) as f32;
+            }
+            row
+        })
+        .collect()
+}
+
 fn follow(
     skeleton: &Skeleton,
     clip: &Clip,
@@ -179,6 +226,50 @@ mod tests {
         // A source standing still holds the clip where it is, whatever its decoded steps.
         let still = vec![[0.0, 0.0, 0.0, 0.9]; 60];
         assert!(end(&still).length() < 1e-9);
+    }
+
+    #[test]
+    fn a_steady_path_loses_the_sway_of_steps_and_keeps_the_walk() {
+        // A person walking +Z at 1.2 m/s, swaying 3 cm sideways per stride (0.9 Hz), surging
+        // 10 % with each step (1.8 Hz), yawing 6° per stride as it turns left at 0.3 rad/s.
+        let fps = 20.0;
+        let w = std::f64::consts::TAU * 0.9;
+        let track: Vec<[f32; 4]> = (0..200)
+            .map(|f| {
+                let t = f as f64 / fps;
+                let z = 1.2 * t + 0.01 * (2.0 * w * t).sin();
+                let x = 0.03 * (w * t).sin();
+                let yaw = 0.3 * t + 0.1 * (w * t).sin();
+                [x as f32, z as f32, yaw as f32, 0.9]
+            })
+            .collect();
+        let out = steady(&track, fps);
+        assert_eq!(out.len(), track.len());
+        for f in [0, 199] {
+            assert!(
+                (out[f][0] - track[f][0]).abs() < 1e-6 && (out[f][1] - track[f][1]).abs() < 1e-6
+            );
+        }
+        let lateral = |t: &[[f32; 4]]| {
+            t[40..160]
+                .iter()
+                .map(|r| r[0] as f64)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x), b.max(x))
+                })
+        };
+        let (lo, hi) = lateral(&out);
+        assert!(hi - lo < 0.01, "sway {:.3} m left of 0.06", hi - lo);
+        // Speed steady within 2 %; heading and height untouched.
+        for f in 40..160 {
+            let v = (out[f + 1][1] - out[f][1]) as f64 * fps;
+            assert!((v - 1.2).abs() < 0.024, "frame {f}: {v} m/s");
+            assert_eq!((out[f][2], out[f][3]), (track[f][2], track[f][3]));
+        }
+        // The distance covered is the walk's.
+        let end = out[199][1] as f64;
+        assert!((end - 1.2 * 199.0 / fps).abs() < 0.05, "{end}");
+        assert!(steady(&[], fps).is_empty());
     }
 
     #[test]
