@@ -73,6 +73,21 @@ pub fn ee_displacement(ee: &Tensor, mask: &Tensor, k: &Kinematic) -> Result<Tens
     ee.broadcast_sub(&mean)? / k.height
 }
 
+/// The posture prior: the mean over the batch's valid frames (`mask` `(batch, frames)`) of
+/// normalised features `x` `(batch, frames, slots, 6)`, squared and averaged over slots and
+/// channels. Features are normalised by the animal data's mean and standard deviation, so the
+/// data's own mean is 0: a batch of translated animals that all hold a leg out or the head up
+/// scores what its shared offset costs, while one clip's raised paw, averaged with the rest,
+/// costs little.
+pub fn posture(x: &Tensor, mask: &Tensor) -> Result<Tensor> {
+    let _block = scope(Block::Losses);
+    let (b, t, _, _) = x.dims4()?;
+    let m = mask.reshape((b, t, 1, 1))?;
+    let count = mask.sum_all()?.clamp(1.0, f64::MAX)?;
+    let mean = x.broadcast_mul(&m)?.sum(0)?.sum(0)?.broadcast_div(&count)?;
+    mean.sqr()?.mean_all()
+}
+
 /// Soft minimum (temperature 0.05 body heights) over end effectors `first` and `first + 1` of
 /// their heights above rest clearance ÷ body height: `ee` `(batch, frames, E, 3)` →
 /// `(batch, frames)`. Gradient reaches both, most of it the lower.
@@ -179,5 +194,22 @@ mod tests {
         // Feet and head unchanged; the right hand follows the left foot (1 → 2), the raised
         // left hand keeps its own (5).
         assert_eq!(x, vec![1.0, 2.0, 3.0, 2.0, 5.0, 1.0, 2.0, 3.0, 2.0, 5.0]);
+    }
+
+    #[test]
+    fn the_posture_prior_scores_a_shared_offset_and_not_offsets_that_cancel() {
+        // Two clips of 2 frames, 2 slots × 1 channel; the second clip's last frame is padding.
+        let x = |v: [f32; 8]| Tensor::from_vec(v.to_vec(), (2, 2, 2, 1), &Device::Cpu).unwrap();
+        let mask = Tensor::from_vec(vec![1f32, 1.0, 1.0, 0.0], (2, 2), &Device::Cpu).unwrap();
+        let score = |t: &Tensor| posture(t, &mask).unwrap().to_scalar::<f32>().unwrap();
+        // Slot 0 held at +1 in every valid frame, slot 1 at 0: (1² + 0²) / 2. The padded frame's
+        // 100 counts for nothing.
+        assert!((score(&x([1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 100.0, 100.0])) - 0.5).abs() < 1e-6);
+        // One clip up where the other is down: no shared offset, nothing to pay.
+        assert!(score(&x([1.0, -2.0, 1.0, -2.0, -2.0, 4.0, 9.0, 9.0])).abs() < 1e-6);
+        // The gradient reaches the features.
+        let v = candle_core::Var::from_tensor(&x([1.0; 8])).unwrap();
+        let grads = posture(v.as_tensor(), &mask).unwrap().backward().unwrap();
+        assert!(grads.get(v.as_tensor()).is_some());
     }
 }

@@ -126,6 +126,10 @@ pub struct ModelConfig {
     /// crouching one lowers it (0 = off, as in the paper).
     #[serde(default)]
     pub lambda_ground: f64,
+    /// λ7: the posture prior ([`losses::posture`]): the translated animals' mean pose over a
+    /// batch held at the animal data's (0 = off, as in the paper).
+    #[serde(default)]
+    pub lambda_posture: f64,
     /// What the translated animal's front paws follow in the end-effector velocity term:
     /// `"hands"` (the human's hands, the paper's pairing) or `"gait"` (the opposite foot while
     /// a hand hangs, the hand while it is raised; see [`losses::gait_target`]).
@@ -159,6 +163,7 @@ impl ModelConfig {
             lambda_ee: 100.0,
             lambda_ee_pos: 0.0,
             lambda_ground: 0.0,
+            lambda_posture: 0.0,
             front_paws: FrontPaws::Hands,
             animal_only: false,
         }

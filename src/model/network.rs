@@ -13,6 +13,7 @@ use super::autoencoder::{MotionAutoencoder, POOL};
 use super::layers::{linear, Linear};
 use super::losses::{
     cosine_loss, ee_displacement, ee_positions, ee_velocity, gait_target, ground, masked_mse,
+    posture,
 };
 use super::profile::{scope, Block};
 use super::text_decoder::TextDecoder;
@@ -212,13 +213,18 @@ pub struct Terms {
     pub ee_pos: f32,
     /// Ground contact, human's lowest foot vs translated animal's lowest front and hind paw.
     pub ground: f32,
+    /// The translated animals' mean pose against the animal data's.
+    pub posture: f32,
     /// The weighted sum.
     pub total: f32,
 }
 
 impl Terms {
+    /// How many terms [`Terms::named`] lists.
+    pub const COUNT: usize = 13;
+
     /// Every term with its name in the log, the weighted sum first.
-    pub fn named(&self) -> [(&'static str, f32); 12] {
+    pub fn named(&self) -> [(&'static str, f32); Terms::COUNT] {
         [
             ("total", self.total),
             ("jrec_h", self.jrec_h),
@@ -232,6 +238,7 @@ impl Terms {
             ("ee", self.ee),
             ("ee_pos", self.ee_pos),
             ("ground", self.ground),
+            ("posture", self.posture),
         ]
     }
 }
@@ -314,14 +321,29 @@ impl Network {
         } else {
             Tensor::zeros((), ee.dtype(), ee.device())?
         };
+        let posture = if cfg.lambda_posture > 0.0 {
+            posture(&fake, mask)?
+        } else {
+            Tensor::zeros((), ee.dtype(), ee.device())?
+        };
+        terms.posture = posture.to_scalar()?;
         terms.ee_pos = ee_pos.to_scalar()?;
         terms.ground = ground.to_scalar()?;
         terms.cons = cons.to_scalar()?;
         terms.clip_swap = clip_swap.to_scalar()?;
         terms.ee = ee.to_scalar()?;
-        let cross = (((cons * cfg.lambda_cons)? + (clip_swap * cfg.lambda_clip_swap)?)?
-            + ((ee * cfg.lambda_ee)? + (ee_pos * cfg.lambda_ee_pos)?)?
-            + (ground * cfg.lambda_ground)?)?;
+        let weighted = [
+            (cons, cfg.lambda_cons),
+            (clip_swap, cfg.lambda_clip_swap),
+            (ee, cfg.lambda_ee),
+            (ee_pos, cfg.lambda_ee_pos),
+            (ground, cfg.lambda_ground),
+            (posture, cfg.lambda_posture),
+        ];
+        let mut cross = Tensor::zeros((), fake.dtype(), fake.device())?;
+        for (term, weight) in weighted {
+            cross = (cross + (term * weight)?)?;
+        }
         let total = if cfg.animal_only {
             la
         } else {

@@ -185,9 +185,9 @@ pub fn plot(log: &[LogLine]) -> String {
     const W: f64 = 720.0;
     const H: f64 = 360.0;
     let keys = Terms::default().named().map(|(k, _)| k);
-    let colours = [
+    let colours: [&str; Terms::COUNT] = [
         "#000", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-        "#7f7f7f", "#17becf", "#bcbd22", "#aec7e8",
+        "#7f7f7f", "#17becf", "#bcbd22", "#aec7e8", "#98df8a",
     ];
     let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
     let values = |k: &str| -> Vec<(f64, f64)> {

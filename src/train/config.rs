@@ -259,6 +259,7 @@ impl TrainConfig {
             ("lambda_ee", m.lambda_ee),
             ("lambda_ee_pos", m.lambda_ee_pos),
             ("lambda_ground", m.lambda_ground),
+            ("lambda_posture", m.lambda_posture),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err((key, format!("= {v} (expected 0 or more)")));
