@@ -96,6 +96,7 @@ fn main() {
                 species_offsets: randn(&[b, aj + 1, 3], 5),
                 human_fk: hk.clone(),
                 species_fk: ak.clone(),
+                posture: None,
             };
             profile::enable(true);
             let [f, bw, a] = on_pool(|| steps(&net, &batch, &mut adam, n));

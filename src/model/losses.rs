@@ -4,7 +4,7 @@
 use candle_core::{Result, Tensor, D};
 
 use super::kinematics;
-use super::network::{Batch, Kinematic};
+use super::network::{Batch, Kinematic, PostureTarget};
 use super::profile::{scope, Block};
 
 /// Mean squared error over valid frames: `a`, `b` `(batch, frames, …)`, `mask` `(batch, frames)`.
@@ -73,19 +73,24 @@ pub fn ee_displacement(ee: &Tensor, mask: &Tensor, k: &Kinematic) -> Result<Tens
     ee.broadcast_sub(&mean)? / k.height
 }
 
-/// The posture prior: the mean over the batch's valid frames (`mask` `(batch, frames)`) of
-/// normalised features `x` `(batch, frames, slots, 6)`, squared and averaged over slots and
-/// channels. Features are normalised by the animal data's mean and standard deviation, so the
-/// data's own mean is 0: a batch of translated animals that all hold a leg out or the head up
-/// scores what its shared offset costs, while one clip's raised paw, averaged with the rest,
-/// costs little.
-pub fn posture(x: &Tensor, mask: &Tensor) -> Result<Tensor> {
+/// The posture prior: the mean over the valid frames (`mask` `(batch, frames)`) of the
+/// translated walks among normalised features `x` `(batch, frames, slots, 6)` (the windows
+/// `target.walking` marks), minus the animal data's mean walking pose `target.pose`, squared
+/// and averaged over slots and channels; 0 when the batch holds no walk. A batch of translated
+/// dogs that all walk with a leg held out or the head up pays for the shared offset, while one
+/// clip's own stride, averaged with the rest, costs little; other actions (a raised paw, a bow)
+/// are left to the other terms.
+pub fn posture(x: &Tensor, mask: &Tensor, target: &PostureTarget) -> Result<Tensor> {
     let _block = scope(Block::Losses);
     let (b, t, _, _) = x.dims4()?;
-    let m = mask.reshape((b, t, 1, 1))?;
-    let count = mask.sum_all()?.clamp(1.0, f64::MAX)?;
-    let mean = x.broadcast_mul(&m)?.sum(0)?.sum(0)?.broadcast_div(&count)?;
-    mean.sqr()?.mean_all()
+    let m = mask.broadcast_mul(&target.walking.reshape((b, 1))?)?;
+    let count = m.sum_all()?.to_scalar::<f32>()?;
+    if count < 1.0 {
+        return Tensor::zeros((), x.dtype(), x.device());
+    }
+    let m = m.reshape((b, t, 1, 1))?;
+    let mean = (x.broadcast_mul(&m)?.sum(0)?.sum(0)? / count as f64)?;
+    (mean - &target.pose)?.sqr()?.mean_all()
 }
 
 /// Soft minimum (temperature 0.05 body heights) over end effectors `first` and `first + 1` of
@@ -197,19 +202,39 @@ mod tests {
     }
 
     #[test]
-    fn the_posture_prior_scores_a_shared_offset_and_not_offsets_that_cancel() {
-        // Two clips of 2 frames, 2 slots × 1 channel; the second clip's last frame is padding.
-        let x = |v: [f32; 8]| Tensor::from_vec(v.to_vec(), (2, 2, 2, 1), &Device::Cpu).unwrap();
-        let mask = Tensor::from_vec(vec![1f32, 1.0, 1.0, 0.0], (2, 2), &Device::Cpu).unwrap();
-        let score = |t: &Tensor| posture(t, &mask).unwrap().to_scalar::<f32>().unwrap();
-        // Slot 0 held at +1 in every valid frame, slot 1 at 0: (1² + 0²) / 2. The padded frame's
-        // 100 counts for nothing.
-        assert!((score(&x([1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 100.0, 100.0])) - 0.5).abs() < 1e-6);
-        // One clip up where the other is down: no shared offset, nothing to pay.
-        assert!(score(&x([1.0, -2.0, 1.0, -2.0, -2.0, 4.0, 9.0, 9.0])).abs() < 1e-6);
+    fn the_posture_prior_scores_the_walks_shared_offset_and_nothing_else() {
+        // Three clips of 2 frames, 2 slots × 1 channel; the second clip's last frame is padding,
+        // the third clip does not walk.
+        let dev = Device::Cpu;
+        let x = |v: [f32; 12]| Tensor::from_vec(v.to_vec(), (3, 2, 2, 1), &dev).unwrap();
+        let mask = Tensor::from_vec(vec![1f32, 1.0, 1.0, 0.0, 1.0, 1.0], (3, 2), &dev).unwrap();
+        let target = |walking: [f32; 3], pose: [f32; 2]| PostureTarget {
+            walking: Tensor::from_vec(walking.to_vec(), 3, &dev).unwrap(),
+            pose: Tensor::from_vec(pose.to_vec(), (2, 1), &dev).unwrap(),
+        };
+        let walks = target([1.0, 1.0, 0.0], [0.0, 0.5]);
+        let score = |t: &Tensor, g: &PostureTarget| {
+            posture(t, &mask, g).unwrap().to_scalar::<f32>().unwrap()
+        };
+        // The walks hold slot 0 at +1 and slot 1 at the pose: (1² + 0²) / 2. The padded frame's
+        // 100 and the third clip's 7 count for nothing.
+        let held = x([
+            1.0, 0.5, 1.0, 0.5, 1.0, 0.5, 100.0, 100.0, 7.0, 7.0, 7.0, 7.0,
+        ]);
+        assert!((score(&held, &walks) - 0.5).abs() < 1e-6);
+        // One walk up where the other is down, around the pose: nothing to pay.
+        let spread = x([
+            1.0, -1.5, 1.0, -1.5, -2.0, 4.5, 9.0, 9.0, 7.0, 7.0, 7.0, 7.0,
+        ]);
+        assert!(score(&spread, &walks).abs() < 1e-6);
+        // No walk in the batch: nothing at all.
+        assert_eq!(score(&held, &target([0.0; 3], [0.0, 0.5])), 0.0);
         // The gradient reaches the features.
-        let v = candle_core::Var::from_tensor(&x([1.0; 8])).unwrap();
-        let grads = posture(v.as_tensor(), &mask).unwrap().backward().unwrap();
+        let v = candle_core::Var::from_tensor(&held).unwrap();
+        let grads = posture(v.as_tensor(), &mask, &walks)
+            .unwrap()
+            .backward()
+            .unwrap();
         assert!(grads.get(v.as_tensor()).is_some());
     }
 }

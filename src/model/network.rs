@@ -184,6 +184,18 @@ pub struct Batch {
     pub human_fk: Kinematic,
     /// FK of the species skeleton.
     pub species_fk: Kinematic,
+    /// What the posture prior holds the translated walks to, when it is on.
+    pub posture: Option<PostureTarget>,
+}
+
+/// The posture prior's target for one batch ([`losses::posture`]).
+#[derive(Clone, Debug)]
+pub struct PostureTarget {
+    /// 1 for each human window that walks (its captions name walking and turning only), else 0:
+    /// `(batch,)`.
+    pub walking: Tensor,
+    /// The animal data's mean pose while walking, normalised features `(slots, 6)`.
+    pub pose: Tensor,
 }
 
 /// Every loss term of one step (a line of a checkpoint's `log.jsonl`; terms newer than a log
@@ -321,10 +333,9 @@ impl Network {
         } else {
             Tensor::zeros((), ee.dtype(), ee.device())?
         };
-        let posture = if cfg.lambda_posture > 0.0 {
-            posture(&fake, mask)?
-        } else {
-            Tensor::zeros((), ee.dtype(), ee.device())?
+        let posture = match (&batch.posture, cfg.lambda_posture > 0.0) {
+            (Some(target), true) => posture(&fake, mask, target)?,
+            _ => Tensor::zeros((), ee.dtype(), ee.device())?,
         };
         terms.posture = posture.to_scalar()?;
         terms.ee_pos = ee_pos.to_scalar()?;

@@ -35,6 +35,44 @@ pub struct Windows {
 }
 
 impl Windows {
+    /// Whether each window walks: its captions (rows of `texts`) name walking, and nothing but
+    /// walking and turning (the windows the posture prior compares, see
+    /// [`crate::model::losses::posture`]).
+    pub fn walking(&self, texts: &[String]) -> Vec<bool> {
+        self.captions
+            .iter()
+            .map(|rows| {
+                let named: Vec<Action> = rows
+                    .iter()
+                    .flat_map(|&r| cues(&texts[r]).actions().collect::<Vec<_>>())
+                    .collect();
+                named.contains(&Action::Walk)
+                    && named
+                        .iter()
+                        .all(|a| matches!(a, Action::Walk | Action::Turn))
+            })
+            .collect()
+    }
+
+    /// The mean normalised features `slots × 6` over every frame of the windows `which` marks
+    /// (zeros when it marks none).
+    pub fn mean_pose(&self, which: &[bool]) -> Vec<f32> {
+        let stride = self.slots * 6;
+        let mut sum = vec![0f64; stride];
+        let mut frames = 0usize;
+        for (f, _) in self.features.iter().zip(which).filter(|(_, &w)| w) {
+            for row in f.chunks_exact(stride) {
+                for (s, v) in sum.iter_mut().zip(row) {
+                    *s += *v as f64;
+                }
+                frames += 1;
+            }
+        }
+        sum.iter()
+            .map(|s| (s / frames.max(1) as f64) as f32)
+            .collect()
+    }
+
     /// Weighs each window by `n^-alpha`, `n` the number of windows whose captions (rows of
     /// `texts`) name its rarest action (windows that name none count as one action, "none");
     /// `alpha = 0` keeps uniform draws. Returns each action with its window count, most

@@ -22,7 +22,7 @@ use crate::data::split::Split;
 use crate::data::store::{self, Dataset, DomainKind};
 use crate::error::{ce, Error, Result};
 use crate::model::features::offsets_of;
-use crate::model::network::{Batch, Terms};
+use crate::model::network::{Batch, PostureTarget, Terms};
 use crate::model::weights::{build_network, sorted_vars};
 use crate::rng::Rng;
 use crate::species;
@@ -53,6 +53,11 @@ pub struct Prepared {
     /// Each domain's (human, animal) actions with the windows that name them, most frequent
     /// first ([`Windows::balance`]).
     pub action_counts: [Vec<(String, usize)>; 2],
+    /// Which human windows walk ([`Windows::walking`]).
+    pub human_walking: Vec<bool>,
+    /// The animal windows' mean walking pose, normalised features `slots × 6`
+    /// ([`Windows::mean_pose`]).
+    pub walk_pose: Vec<f32>,
 }
 
 /// Loads the dataset and embeds every caption and subject-swapped caption (through the cache).
@@ -105,6 +110,8 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         human.balance(&texts, cfg.balance),
         animal.balance(&texts, cfg.balance),
     ];
+    let human_walking = human.walking(&texts);
+    let walk_pose = animal.mean_pose(&animal.walking(&texts));
     let mut swapped = HashMap::new();
     for caps in &human.captions {
         for &row in caps {
@@ -136,6 +143,8 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         species: species_kin,
         human_fk,
         action_counts,
+        human_walking,
+        walk_pose,
     })
 }
 
@@ -183,6 +192,18 @@ fn next_batch(p: &Prepared, cfg: &TrainConfig, rng: &mut Rng) -> Result<Batch> {
     let species_offsets = Tensor::from_vec(offsets.clone(), (1, slots, 3), &dev)
         .and_then(|t| t.repeat((cfg.batch, 1, 1)))
         .map_err(ce)?;
+    let posture = if cfg.model.lambda_posture > 0.0 {
+        let walking: Vec<f32> = caps
+            .iter()
+            .map(|&(w, _)| f32::from(u8::from(p.human_walking[w])))
+            .collect();
+        Some(PostureTarget {
+            walking: Tensor::from_vec(walking, cfg.batch, &dev).map_err(ce)?,
+            pose: Tensor::from_vec(p.walk_pose.clone(), (slots, 6), &dev).map_err(ce)?,
+        })
+    } else {
+        None
+    };
     Ok(Batch {
         human,
         animal,
@@ -190,6 +211,7 @@ fn next_batch(p: &Prepared, cfg: &TrainConfig, rng: &mut Rng) -> Result<Batch> {
         species_offsets,
         human_fk: p.human_fk.clone(),
         species_fk: kin.clone(),
+        posture,
     })
 }
 

@@ -54,6 +54,7 @@ fn random_batch(seed: u64) -> Batch {
         species_offsets: randn(&[2, aj + 1, 3], seed + 11),
         human_fk: hk,
         species_fk: ak,
+        posture: None,
     }
 }
 
