@@ -126,8 +126,8 @@ pub struct ModelConfig {
     /// crouching one lowers it (0 = off, as in the paper).
     #[serde(default)]
     pub lambda_ground: f64,
-    /// λ7: the posture prior ([`losses::posture`]): the translated animals' mean pose over a
-    /// batch held at the animal data's (0 = off, as in the paper).
+    /// λ7: the posture prior ([`losses::posture`]): the translated walks' mean pose over a
+    /// batch held at the animal data's mean walking pose (0 = off, as in the paper).
     #[serde(default)]
     pub lambda_posture: f64,
     /// What the translated animal's front paws follow in the end-effector velocity term:

@@ -225,7 +225,7 @@ pub struct Terms {
     pub ee_pos: f32,
     /// Ground contact, human's lowest foot vs translated animal's lowest front and hind paw.
     pub ground: f32,
-    /// The translated animals' mean pose against the animal data's.
+    /// The translated walks' mean pose against the animal data's walking pose.
     pub posture: f32,
     /// The weighted sum.
     pub total: f32,

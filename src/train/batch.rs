@@ -42,10 +42,7 @@ impl Windows {
         self.captions
             .iter()
             .map(|rows| {
-                let named: Vec<Action> = rows
-                    .iter()
-                    .flat_map(|&r| cues(&texts[r]).actions().collect::<Vec<_>>())
-                    .collect();
+                let named = named_actions(rows, texts);
                 named.contains(&Action::Walk)
                     && named
                         .iter()
@@ -82,12 +79,8 @@ impl Windows {
             .captions
             .iter()
             .map(|rows| {
-                let mut set: Vec<Option<Action>> = rows
-                    .iter()
-                    .flat_map(|&r| cues(&texts[r]).actions().map(Some).collect::<Vec<_>>())
-                    .collect();
-                set.sort();
-                set.dedup();
+                let mut set: Vec<Option<Action>> =
+                    named_actions(rows, texts).into_iter().map(Some).collect();
                 if set.is_empty() {
                     set.push(None);
                 }
@@ -174,6 +167,17 @@ pub fn windows(
         offsets: offsets_of(skeleton),
         cumulative: Vec::new(),
     })
+}
+
+/// The actions the captions `rows` (rows of `texts`) of one window name, each once, sorted.
+fn named_actions(rows: &[usize], texts: &[String]) -> Vec<Action> {
+    let mut named: Vec<Action> = rows
+        .iter()
+        .flat_map(|&r| cues(&texts[r]).actions().collect::<Vec<_>>())
+        .collect();
+    named.sort();
+    named.dedup();
+    named
 }
 
 /// Picks `n` windows, takes a random span of at most `crop` frames of each, pads them to the

@@ -55,9 +55,9 @@ pub struct Prepared {
     pub action_counts: [Vec<(String, usize)>; 2],
     /// Which human windows walk ([`Windows::walking`]).
     pub human_walking: Vec<bool>,
-    /// The animal windows' mean walking pose, normalised features `slots × 6`
+    /// The animal windows' mean walking pose, normalised features `(slots, 6)`
     /// ([`Windows::mean_pose`]).
-    pub walk_pose: Vec<f32>,
+    pub walk_pose: Tensor,
 }
 
 /// Loads the dataset and embeds every caption and subject-swapped caption (through the cache).
@@ -111,7 +111,12 @@ pub fn prepare(cfg: &TrainConfig, text_model: Option<&Path>) -> Result<Prepared>
         animal.balance(&texts, cfg.balance),
     ];
     let human_walking = human.walking(&texts);
-    let walk_pose = animal.mean_pose(&animal.walking(&texts));
+    let walk_pose = Tensor::from_vec(
+        animal.mean_pose(&animal.walking(&texts)),
+        (animal.slots, 6),
+        &dev,
+    )
+    .map_err(ce)?;
     let mut swapped = HashMap::new();
     for caps in &human.captions {
         for &row in caps {
@@ -199,7 +204,7 @@ fn next_batch(p: &Prepared, cfg: &TrainConfig, rng: &mut Rng) -> Result<Batch> {
             .collect();
         Some(PostureTarget {
             walking: Tensor::from_vec(walking, cfg.batch, &dev).map_err(ce)?,
-            pose: Tensor::from_vec(p.walk_pose.clone(), (slots, 6), &dev).map_err(ce)?,
+            pose: p.walk_pose.clone(),
         })
     } else {
         None
