@@ -5,11 +5,12 @@
 //! but also the walk: the body is held where the paws are. Here the root keeps its path and the
 //! legs do the work instead. Each paw that comes down is planted on the floor where it touches,
 //! and its leg is solved by two-bone IK ([`crate::motion::leg`]) to keep it there while the body
-//! moves on. When the body has carried on half a stride past a planted paw (or the leg
-//! can no longer reach it), the paw steps: it swings on an arc to half a stride ahead of where the
+//! moves on. When the body has carried on half a stride past a planted paw (or the leg can no
+//! longer reach it), the paw steps: it swings on an arc to half a stride ahead of where the
 //! decoded motion will have it when the swing ends, unless its partner on the other side of the
-//! body is mid-step. A paw the decoded motion lifts (a kick, a raised paw, a jump) is its own,
-//! blended in from where it stood.
+//! body is mid-step. A paw the body has left further behind its hip or shoulder than a dog's
+//! walk ever does ([`REACH`]) steps at once, partner or not. A paw the decoded motion lifts (a
+//! kick, a raised paw, a jump) is its own, blended in from where it stood.
 
 use glam::DVec3;
 
@@ -38,6 +39,12 @@ pub const HOVER_SPEED: f64 = 0.3;
 /// Stride, as a fraction of the leg's length: a planted paw steps once the body has carried its
 /// decoded position half a stride away, and lands half a stride ahead.
 pub const STRIDE: f64 = 0.6;
+
+/// How far (horizontally, as a fraction of the leg's length) the body may carry a leg's upper
+/// joint past its planted paw before the paw steps: the captured dog walks' hind paws stay
+/// within 0.43 of the leg in 99 % of frames (front 0.59), while a paw left planted until half a
+/// stride lagged had reached 0.7 to 0.9, the leg stretched out behind.
+pub const REACH: f64 = 0.5;
 
 /// How long a step's swing takes, seconds.
 pub const SWING_SECONDS: f64 = 0.25;
@@ -163,10 +170,17 @@ fn targets(
                     let lag = flat(decoded - at).length();
                     let hip = poses[f][leg.upper.0].translation;
                     let out_of_reach = (at - hip).length() > 0.98 * leg.length() + leg.tip.length();
+                    // Left behind: the body has carried the hip or shoulder past the paw.
+                    let behind = flat(hip - at).dot(flat(decoded - at)) > 0.0
+                        && flat(hip - at).length() > REACH * leg.length();
                     // Its partner across the body must not be mid-step.
                     let partner_down =
                         partner[k].is_none_or(|p| !matches!(paws[p], Paw::Swing { .. }));
-                    if (lag > 0.5 * stride || out_of_reach) && partner_down && f + 1 < n {
+                    // A paw left behind steps even while its partner is mid-step: two paws
+                    // that came down together would otherwise lag together, the second one
+                    // waiting a whole swing with its leg stretched out.
+                    if ((lag > 0.5 * stride || out_of_reach) && partner_down || behind) && f + 1 < n
+                    {
                         let end = (f + swing).min(n - 1);
                         let ahead = tips[end][k];
                         let travel = flat(ahead - decoded).normalize_or_zero() * 0.5 * stride;
@@ -306,6 +320,45 @@ mod tests {
         for (p, q) in paws.last().unwrap().iter().zip(&end) {
             assert!(flat(*p - *q).length() < STRIDE * 0.6, "{p} vs {q}");
         }
+    }
+
+    #[test]
+    fn a_planted_paw_steps_before_the_body_leaves_it_further_behind_than_a_dogs_reach() {
+        // The body glides on at 0.2 m/s while each decoded paw sweeps back under it at 0.1 m/s
+        // (its upper joint turning), never lifted: the planted paw's lag behind the decoded one
+        // grows at only half the pace the hip leaves it, so half a stride of lag comes late.
+        let (skeleton, mut clip) = gliding(0.2, 1.0);
+        let legs: Vec<Leg> = canonical::contacts_of(&skeleton)
+            .into_iter()
+            .filter_map(|c| Leg::of(&skeleton, c))
+            .collect();
+        let rest = fk::rest_world(&skeleton);
+        let joints = skeleton.len();
+        let mut rotations = clip.rotations().to_vec();
+        for f in 0..clip.frames() {
+            for leg in &legs {
+                let d = (leg.contact(&rest) - rest[leg.upper.0].translation).length();
+                let back = 0.1 * f as f64 / 30.0;
+                rotations[f * joints + leg.upper.0] = DQuat::from_rotation_x((back / d).asin());
+            }
+        }
+        clip = clip.with_rotations(rotations);
+        let out = plant(&skeleton, &clip);
+        let h = canonical::standing_height(&skeleton);
+        let mut w = Vec::new();
+        let mut worst = 0f64;
+        for f in 0..out.frames() {
+            fk::pose_world(&skeleton, &out, f, &mut w);
+            for leg in &legs {
+                let (paw, hip) = (leg.contact(&w), w[leg.upper.0].translation);
+                if paw.y < DOWN * h && paw.z < hip.z {
+                    worst = worst.max(flat(hip - paw).length() / leg.length());
+                }
+            }
+        }
+        // One frame's travel of slack past the limit.
+        let slack = 0.2 / 30.0 / legs[0].length();
+        assert!(worst <= REACH + slack, "a planted paw {worst:.3} legs behind");
     }
 
     #[test]
