@@ -170,8 +170,11 @@ fn targets(
                     let lag = flat(decoded - at).length();
                     let hip = poses[f][leg.upper.0].translation;
                     let out_of_reach = (at - hip).length() > 0.98 * leg.length() + leg.tip.length();
-                    // Left behind: the body has carried the hip or shoulder past the paw.
-                    let behind = flat(hip - at).dot(flat(decoded - at)) > 0.0
+                    // Left behind: the body has carried the hip or shoulder past the paw
+                    // while the decoded paw moved on from it (a lying dog's forelegs stretched
+                    // out ahead, held still, stay where they are).
+                    let behind = lag > 0.05 * stride
+                        && flat(hip - at).dot(flat(decoded - at)) > 0.0
                         && flat(hip - at).length() > REACH * leg.length();
                     // Its partner across the body must not be mid-step.
                     let partner_down =
@@ -358,7 +361,56 @@ mod tests {
         }
         // One frame's travel of slack past the limit.
         let slack = 0.2 / 30.0 / legs[0].length();
-        assert!(worst <= REACH + slack, "a planted paw {worst:.3} legs behind");
+        assert!(
+            worst <= REACH + slack,
+            "a planted paw {worst:.3} legs behind"
+        );
+    }
+
+    #[test]
+    fn forelegs_stretched_out_ahead_of_a_still_body_stay_put() {
+        // A lying dog's forelegs: both front paws held well ahead of the shoulders
+        // and on the floor (the body lowered to them), the decoded legs trembling by a few
+        // tenths of a degree, the body still.
+        let (skeleton, clip) = gliding(0.0, 2.0);
+        let legs: Vec<Leg> = canonical::contacts_of(&skeleton)
+            .into_iter()
+            .filter_map(|c| Leg::of(&skeleton, c))
+            .collect();
+        let rest = fk::rest_world(&skeleton);
+        let mut order: Vec<usize> = (0..legs.len()).collect();
+        order.sort_by(|&a, &b| {
+            let z = |k: usize| rest[legs[k].upper.0].translation.z;
+            z(b).total_cmp(&z(a))
+        });
+        let front = &order[..2];
+        let d = (legs[front[0]].contact(&rest) - rest[legs[front[0]].upper.0].translation).length();
+        let lean = (0.9 * legs[front[0]].length() / d).min(1.0).asin();
+        let joints = skeleton.len();
+        let mut rotations = clip.rotations().to_vec();
+        for f in 0..clip.frames() {
+            for &k in front {
+                let tremble = 0.005 * (f as f64 * 1.3).sin();
+                rotations[f * joints + legs[k].upper.0] = DQuat::from_rotation_x(-lean + tremble);
+            }
+        }
+        let lowered: Vec<DVec3> = (clip.root_translation().iter())
+            .map(|p| *p - DVec3::Y * d * (1.0 - lean.cos()))
+            .collect();
+        let clip = Clip::new(30.0, joints, lowered, rotations).unwrap();
+        let out = plant(&skeleton, &clip);
+        let paws = contacts(&skeleton, &out);
+        let h = canonical::standing_height(&skeleton);
+        for &k in front {
+            // The set-up: on the floor, further ahead of the shoulder than the reach.
+            let ahead = paws[0][k].z - rest[legs[k].upper.0].translation.z;
+            assert!(ahead > REACH * legs[k].length() && paws[0][k].y < DOWN * h);
+            let moved = paws
+                .iter()
+                .map(|p| flat(p[k] - paws[0][k]).length())
+                .fold(0.0, f64::max);
+            assert!(moved < 0.01, "front paw {k} moved {moved:.3} m");
+        }
     }
 
     #[test]
