@@ -76,10 +76,7 @@ enum Paw {
 /// and every other joint are kept. A skeleton without two-bone legs at its contacts is returned
 /// as it is.
 pub fn plant(skeleton: &Skeleton, clip: &Clip) -> Clip {
-    let legs: Vec<Leg> = canonical::contacts_of(skeleton)
-        .into_iter()
-        .filter_map(|c| Leg::of(skeleton, c))
-        .collect();
+    let legs = legs_of(skeleton);
     let n = clip.frames();
     if legs.is_empty() || n < 2 {
         return clip.clone();
@@ -103,6 +100,14 @@ pub fn plant(skeleton: &Skeleton, clip: &Clip) -> Clip {
         }
     }
     clip.with_rotations(rotations)
+}
+
+/// The two-bone legs at `skeleton`'s contacts, in [`canonical::contacts_of`]'s order.
+fn legs_of(skeleton: &Skeleton) -> Vec<Leg> {
+    canonical::contacts_of(skeleton)
+        .into_iter()
+        .filter_map(|c| Leg::of(skeleton, c))
+        .collect()
 }
 
 /// Per frame and leg, where its contact point goes (`None`: where the decoded pose puts it).
@@ -173,9 +178,10 @@ fn targets(
                     // Left behind: the body has carried the hip or shoulder past the paw
                     // while the decoded paw moved on from it (a lying dog's forelegs stretched
                     // out ahead, held still, stay where they are).
+                    let past = flat(hip - at);
                     let behind = lag > 0.05 * stride
-                        && flat(hip - at).dot(flat(decoded - at)) > 0.0
-                        && flat(hip - at).length() > REACH * leg.length();
+                        && past.dot(flat(decoded - at)) > 0.0
+                        && past.length() > REACH * leg.length();
                     // Its partner across the body must not be mid-step.
                     let partner_down =
                         partner[k].is_none_or(|p| !matches!(paws[p], Paw::Swing { .. }));
@@ -278,10 +284,7 @@ mod tests {
 
     /// Per frame, the contact points of the legs.
     fn contacts(skeleton: &Skeleton, clip: &Clip) -> Vec<Vec<DVec3>> {
-        let legs: Vec<Leg> = canonical::contacts_of(skeleton)
-            .into_iter()
-            .filter_map(|c| Leg::of(skeleton, c))
-            .collect();
+        let legs = legs_of(skeleton);
         let mut w = Vec::new();
         (0..clip.frames())
             .map(|f| {
@@ -331,10 +334,7 @@ mod tests {
         // (its upper joint turning), never lifted: the planted paw's lag behind the decoded one
         // grows at only half the pace the hip leaves it, so half a stride of lag comes late.
         let (skeleton, mut clip) = gliding(0.2, 1.0);
-        let legs: Vec<Leg> = canonical::contacts_of(&skeleton)
-            .into_iter()
-            .filter_map(|c| Leg::of(&skeleton, c))
-            .collect();
+        let legs = legs_of(&skeleton);
         let rest = fk::rest_world(&skeleton);
         let joints = skeleton.len();
         let mut rotations = clip.rotations().to_vec();
@@ -373,10 +373,7 @@ mod tests {
         // and on the floor (the body lowered to them), the decoded legs trembling by a few
         // tenths of a degree, the body still.
         let (skeleton, clip) = gliding(0.0, 2.0);
-        let legs: Vec<Leg> = canonical::contacts_of(&skeleton)
-            .into_iter()
-            .filter_map(|c| Leg::of(&skeleton, c))
-            .collect();
+        let legs = legs_of(&skeleton);
         let rest = fk::rest_world(&skeleton);
         let mut order: Vec<usize> = (0..legs.len()).collect();
         order.sort_by(|&a, &b| {
