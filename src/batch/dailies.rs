@@ -52,6 +52,9 @@ fn source_kind(s: Option<&Source>) -> (&'static str, String) {
     match s {
         Some(Source::Library(p)) => ("human library", format!("{} ({})", p.id, p.caption)),
         Some(Source::AnimalLibrary(p)) => ("animal library", format!("{} ({})", p.id, p.caption)),
+        Some(Source::Captured {
+            id, start_frame, ..
+        }) => ("captured", format!("{id} from frame {start_frame}")),
         Some(Source::File { path }) => ("user file", path.clone()),
         Some(Source::TextOnly { reason }) => ("text-only", reason.clone()),
         None => ("none", String::new()),

@@ -255,6 +255,11 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
         }
         let species = job_species(j, registry, &at)?;
         let prompts = job_prompts(j, &at)?;
+        for (p, given) in prompts.iter().zip(j.prompts.get_ref()) {
+            if let Some(bad) = crate::generate::compose::check(p, registry, settings.seconds) {
+                return Err(at(given.span().start, bad));
+            }
+        }
         let count = prompts.len() * species.len() * settings.seeds.len();
         if tasks.len() + count > max_tasks() {
             return Err(at(

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
+use crate::generate::compose::Part;
 use crate::generate::Source;
 use crate::io::atomic::write_atomic;
 
@@ -133,6 +134,10 @@ pub struct TaskRecord {
     pub human_motion: Option<Source>,
     /// Times the model's motion was repeated to reach the duration.
     pub repeats: usize,
+    /// A composed prompt's segments in time order, each with its frames and source (absent for
+    /// a single action).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub segments: Vec<Part>,
     /// How the task ended.
     pub status: Status,
     /// Why it failed.

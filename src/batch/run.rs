@@ -335,10 +335,7 @@ fn embed_texts(
     if pending.is_empty() {
         return Ok(embeddings);
     }
-    let unique: BTreeSet<&str> = pending
-        .iter()
-        .flat_map(|&i| [texts[i].animal.as_str(), texts[i].human.as_str()])
-        .collect();
+    let unique: BTreeSet<&str> = pending.iter().flat_map(|&i| texts[i].all()).collect();
     let unique: Vec<&str> = unique.into_iter().collect();
     let model = TextEncoder::load(&encoder::locate(opts.text_model.as_deref())?)?;
     let mut cached = CachedEncoder::new(&model, text_cache::default_dir());
@@ -400,12 +397,17 @@ impl Running<'_> {
                 Motion::Clip(self.clips[p.as_path()].clone(), p.display().to_string())
             }
         };
-        let embedded = (
-            self.embeddings[&texts.animal].as_slice(),
-            self.embeddings[&texts.human].as_slice(),
-        );
         let character = t.settings.rig.as_ref().map(|r| &self.inputs.characters[r]);
-        let result = task::run(t, motion, ck, character, embedded, self.out, &mut record);
+        let result = task::run(
+            t,
+            motion,
+            ck,
+            character,
+            texts,
+            &self.embeddings,
+            self.out,
+            &mut record,
+        );
         if let Err(e) = result {
             record.status = Status::Failed;
             record.error = Some(e.to_string());

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
-use crate::generate::{self, Motion, Request, Texts};
+use crate::generate::{self, Embeddings, Motion, Request, Texts};
 use crate::io::{self, atomic::write_atomic, ExportOptions};
 use crate::motion::{Clip, Skeleton};
 use crate::preview;
@@ -38,6 +38,7 @@ pub(super) fn record(t: &Task, texts: &Texts, ck: &Checkpoint, key: &str) -> Tas
         omg_version: VERSION.to_string(),
         human_motion: None,
         repeats: 0,
+        segments: Vec::new(),
         status: Status::Done,
         error: None,
         key: key.to_string(),
@@ -50,8 +51,28 @@ pub fn file_path(task: &Task, format: io::Format) -> String {
     format!("{}.{}", task.id, format.extension())
 }
 
-/// What a task's output depends on, hashed.
+/// What a task's output depends on, hashed: its settings and texts, the checkpoint, the
+/// motion and rig files, and the generation's [`generate::REVISION`].
 pub(super) fn key(
+    task: &Task,
+    texts: &Texts,
+    checkpoint: &str,
+    motion_hash: &str,
+    rig_hash: Option<&str>,
+) -> String {
+    key_at(
+        generate::REVISION,
+        task,
+        texts,
+        checkpoint,
+        motion_hash,
+        rig_hash,
+    )
+}
+
+/// [`key`] for generation `revision`.
+fn key_at(
+    revision: u32,
     task: &Task,
     texts: &Texts,
     checkpoint: &str,
@@ -65,7 +86,7 @@ pub(super) fn key(
         .map(|f| f.extension())
         .collect();
     let mut value = serde_json::json!({
-        "omg": VERSION, "checkpoint": checkpoint, "prompt": texts.animal, "human": texts.human,
+        "omg": VERSION, "generation": revision, "checkpoint": checkpoint, "prompt": texts.animal, "human": texts.human,
         "species": task.species.name, "seed": task.seed, "seconds": task.settings.seconds, "fps": task.settings.fps,
         "formats": formats, "in_place": task.settings.in_place, "clean_feet": task.settings.clean_feet,
         "motion": motion_hash,
@@ -80,14 +101,15 @@ pub(super) fn key(
     sha256(value.to_string().as_bytes())
 }
 
-/// Generates task `t` from `motion` and the embeddings of its (animal, human) texts, and writes
+/// Generates task `t` from `motion` and its `texts` (each in `embeddings`), and writes
 /// its files into `out`, filling `record`.
 pub(super) fn run(
     t: &Task,
     motion: Motion,
     ck: &Checkpoint,
     character: Option<&Character>,
-    (animal_text, human_text): (&[f32], &[f32]),
+    texts: &Texts,
+    embeddings: &Embeddings,
     out: &Path,
     record: &mut TaskRecord,
 ) -> Result<()> {
@@ -101,9 +123,10 @@ pub(super) fn run(
         clean_feet: t.settings.clean_feet,
         motion,
     };
-    let g = generate::generate(ck, &req, animal_text, human_text)?;
+    let g = generate::generate_texts(ck, &req, texts, embeddings)?;
     record.human_motion = Some(g.source);
     record.repeats = g.repeats;
+    record.segments = g.segments;
     let stem = t.id.rsplit('/').next().unwrap_or(&t.id);
     let options = ExportOptions {
         name: format!("{}_{}", t.species.name, stem.replace('-', "_")),
@@ -196,4 +219,33 @@ fn previews(skeleton: &Skeleton, clip: &Clip, prompt: &str) -> Result<[(FileForm
             preview::encode::gif(&frames, THUMBNAIL_FPS)?,
         ),
     ])
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::batch::settings::Layer;
+
+    #[test]
+    fn the_resume_key_changes_with_the_generation_revision_and_nothing_else_does() {
+        let registry = crate::species::builtin().expect("species");
+        let file = crate::batch::jobs::parse(
+            "[[job]]\nname = \"j\"\nspecies = [\"dog\"]\nprompts = [\"a dog sits\"]\n",
+            Path::new("jobs.toml"),
+            &registry,
+            &Layer::default(),
+        )
+        .expect("job file");
+        let t = &file.tasks[0];
+        let texts = generate::texts(&t.prompt, &t.species, &registry);
+        let at = |r| key_at(r, t, &texts, "ck", "library", None);
+        assert_eq!(
+            at(generate::REVISION),
+            key(t, &texts, "ck", "library", None)
+        );
+        assert_eq!(at(3), at(3));
+        assert_ne!(at(generate::REVISION), at(generate::REVISION + 1));
+    }
 }

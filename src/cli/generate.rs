@@ -119,6 +119,9 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<ExitCode> {
         rig_map: args.rig_map.clone().map(Given::flag),
     };
     let settings = TaskSettings::resolve(&[&given], &|_, m| Error::Argument(m))?;
+    if let Some(bad) = omg::generate::compose::check(&args.prompt, &registry, settings.seconds) {
+        bail!("{bad}");
+    }
     let joint_map = args
         .joint_map
         .as_deref()

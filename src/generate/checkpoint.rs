@@ -17,6 +17,7 @@ use crate::model::weights::{build_network, set_weights};
 use crate::model::ModelConfig;
 use crate::motion::skeleton_file::{self, SkeletonFile};
 
+use super::postures::Postures;
 use super::retrieval::Library;
 
 /// The files a checkpoint is read from, in the order they are hashed.
@@ -90,6 +91,8 @@ pub struct Checkpoint {
     /// The animal motion library (E_a latents of the animal training windows; empty for a
     /// checkpoint folder written before it existed).
     pub animal_library: Library,
+    /// The animal library's postures, see [`Checkpoint::postures`].
+    postures: std::sync::OnceLock<Postures>,
 }
 
 impl Checkpoint {
@@ -219,6 +222,15 @@ impl Checkpoint {
             animal_stats,
             library,
             animal_library,
+            postures: std::sync::OnceLock::new(),
+        })
+    }
+
+    /// The posture database of the animal library's captured motion, built on first use; an
+    /// empty one when the library keeps no captured motion (or it does not fit the skeleton).
+    pub fn postures(&self) -> &Postures {
+        self.postures.get_or_init(|| {
+            Postures::of(&self.animal_library, &self.animal.skeleton).unwrap_or_default()
         })
     }
 }

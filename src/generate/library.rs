@@ -223,18 +223,31 @@ impl Library {
     ) -> Option<Result<Clip>> {
         let e = &self.entries[i];
         let first = e.motion.filter(|_| !self.motion.is_empty())?;
+        let start = start.min(e.frames.saturating_sub(1));
+        let n = frames.min(e.frames - start).max(1);
+        Some(self.captured_rows(first + start, n, skeleton))
+    }
+
+    /// Rows `row..row + frames` of the captured motion table as a clip on `skeleton`,
+    /// re-centred like a training window (see [`Library::captured`]).
+    pub fn captured_rows(&self, row: usize, frames: usize, skeleton: &Skeleton) -> Result<Clip> {
         let joints = skeleton.len();
         if self.motion_width != motion_width(joints) {
-            return Some(Err(Error::Argument(format!(
+            return Err(Error::Argument(format!(
                 "the library's captured motion has {} floats a frame, a {joints}-joint skeleton needs {}",
                 self.motion_width,
                 motion_width(joints)
-            ))));
+            )));
         }
-        let start = start.min(e.frames.saturating_sub(1));
-        let n = frames.min(e.frames - start).max(1);
-        let rows = &self.motion
-            [(first + start) * self.motion_width..(first + start + n) * self.motion_width];
+        let rows_total = self.motion.len() / self.motion_width.max(1);
+        let n = frames.min(rows_total.saturating_sub(row)).max(1);
+        if row + n > rows_total {
+            return Err(Error::Argument(format!(
+                "captured rows {row}..{} are outside the library's {rows_total}",
+                row + n
+            )));
+        }
+        let rows = &self.motion[row * self.motion_width..(row + n) * self.motion_width];
         let mut root = Vec::with_capacity(n);
         let mut rotations = Vec::with_capacity(n * joints);
         for r in rows.chunks_exact(self.motion_width) {
@@ -243,10 +256,29 @@ impl Library {
                 DQuat::from_xyzw(q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64).normalize()
             }));
         }
-        Some(
-            Clip::new(canonical::FPS, joints, root, rotations)
-                .and_then(|c| canonical::window(skeleton, &c, 0, n)),
-        )
+        Clip::new(canonical::FPS, joints, root, rotations)
+            .and_then(|c| canonical::window(skeleton, &c, 0, n))
+    }
+
+    /// The captured clips the windows come from, each once: `(clip id, first row, rows)` of the
+    /// captured motion table, in library order (windows of one clip share its rows).
+    pub fn captured_clips(&self) -> Vec<(String, usize, usize)> {
+        let mut out: Vec<(String, usize, usize)> = Vec::new();
+        for e in &self.entries {
+            let Some(row) = e.motion.filter(|_| !self.motion.is_empty()) else {
+                continue;
+            };
+            let clip = e.id.rsplit_once('/').map_or(e.id.as_str(), |(c, _)| c);
+            match out.iter_mut().find(|(id, ..)| id == clip) {
+                Some((_, first, rows)) => {
+                    let end = (*first + *rows).max(row + e.frames);
+                    *first = (*first).min(row);
+                    *rows = end - *first;
+                }
+                None => out.push((clip.to_string(), row, e.frames)),
+            }
+        }
+        out
     }
 
     /// Entry `i`'s rows of a per-frame table of 4 columns, from frame `start`.

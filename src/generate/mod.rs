@@ -16,15 +16,21 @@
 //! - [`limbs`]: the source's raised hand or foot put on the matching paw.
 //! - [`head`]: the source's bow put on the animal's neck.
 //! - [`floor`]: tails and heads kept above the floor.
+//! - [`compose`]: prompts of several segments (sequences, timelines, changes of posture), each
+//!   segment generated on its own and joined ([`join`]); changes of posture played from the
+//!   captures that make them ([`postures`]).
 
 pub mod checkpoint;
+pub mod compose;
 pub mod floor;
 pub mod head;
 pub mod human;
+pub mod join;
 pub mod latent;
 pub mod library;
 pub mod limbs;
 pub mod post;
+pub mod postures;
 pub mod retrieval;
 pub mod root;
 mod source;
@@ -49,6 +55,11 @@ use crate::text::prompt;
 use crate::motion::skeleton::PRIMAL_SLOTS;
 use checkpoint::Checkpoint;
 use retrieval::Query;
+
+/// Revision of what generation does, part of every batch task's resume key: raise it with any
+/// change that alters generated motion, so that `omg batch` regenerates what it wrote before
+/// instead of keeping it (the crate version stays 0.1.0 across such changes).
+pub const REVISION: u32 = 2;
 
 /// Shortest allowed clip, seconds.
 pub const MIN_SECONDS: f64 = 0.1;
@@ -115,13 +126,55 @@ pub struct Texts {
     pub animal: String,
     /// Its human version, to retrieve human motion by.
     pub human: String,
+    /// Each segment's texts when the prompt is composed ([`compose::composed`]): a sequence,
+    /// a timeline or a change of posture; empty for a single action.
+    pub segments: Vec<Texts>,
 }
 
-/// The prompt for `species` and its human version.
+impl Texts {
+    /// Every text to embed: the prompt's two, then each segment's.
+    pub fn all(&self) -> Vec<&str> {
+        let mut out = vec![self.animal.as_str(), self.human.as_str()];
+        for s in &self.segments {
+            out.extend(s.all());
+        }
+        out
+    }
+}
+
+/// The prompt for `species` and its human version, with its segments' when it is composed.
 pub fn texts(prompt_text: &str, species: &Species, registry: &[Species]) -> Texts {
-    let animal = prompt::for_species(prompt_text, species, registry);
-    let human = prompt::to_human(&animal, "person", registry);
-    Texts { animal, human }
+    let single = |text: &str| {
+        let animal = prompt::for_species(text, species, registry);
+        let human = prompt::to_human(&animal, "person", registry);
+        Texts {
+            animal,
+            human,
+            segments: Vec::new(),
+        }
+    };
+    let mut out = single(prompt_text);
+    if let Some(t) = compose::composed(prompt_text, registry) {
+        out.segments = t.segments.iter().map(|s| single(&s.text)).collect();
+    }
+    out
+}
+
+/// Generates `req` from its prompt's `texts` ([`texts`]), each embedded in `embeddings`: a
+/// composed prompt segment by segment ([`compose`]), else as one action ([`generate`]).
+pub fn generate_texts(
+    ck: &Checkpoint,
+    req: &Request,
+    texts: &Texts,
+    embeddings: &Embeddings,
+) -> Result<Generated> {
+    match (&req.motion, texts.segments.is_empty()) {
+        (Motion::Clip(..), _) | (_, true) => {
+            let a = embedding(embeddings, &texts.animal)?;
+            generate(ck, req, a, embedding(embeddings, &texts.human)?)
+        }
+        _ => fused::inference(|| compose::generate(ck, req, texts, embeddings)),
+    }
 }
 
 /// A generated clip on a species' skeleton.
@@ -134,6 +187,8 @@ pub struct Generated {
     pub source: Source,
     /// Times the model's motion was repeated to reach the duration.
     pub repeats: usize,
+    /// The segments of a composed prompt, in time order (empty for a single action).
+    pub segments: Vec<compose::Part>,
 }
 
 /// Checks a request's numbers.
@@ -169,16 +224,74 @@ fn generate_in(
     human_text: &[f32],
 ) -> Result<Generated> {
     check(req.seconds, req.fps)?;
-    let skeleton = req.species.skeleton()?;
+    let skeleton = species_skeleton(ck, &req.species)?;
+    let piece = segment(ck, req, &skeleton, animal_text, human_text, req.frames())?;
+    Ok(Generated {
+        clip: finish(&skeleton, &piece.clip, req)?,
+        skeleton,
+        source: piece.source,
+        repeats: piece.repeats,
+        segments: Vec::new(),
+    })
+}
+
+/// The embedding of `text` in `embeddings`.
+fn embedding<'a>(embeddings: &'a Embeddings, text: &str) -> Result<&'a [f32]> {
+    embeddings
+        .get(text)
+        .map(Vec::as_slice)
+        .ok_or_else(|| Error::Argument(format!("no embedding for the text {text:?}")))
+}
+
+/// Texts and their embeddings (unit vectors of the text model).
+pub type Embeddings = std::collections::HashMap<String, Vec<f32>>;
+
+/// `species`' skeleton, checked against the checkpoint's animal skeleton.
+fn species_skeleton(ck: &Checkpoint, species: &Species) -> Result<Skeleton> {
+    let skeleton = species.skeleton()?;
     if skeleton.len() != ck.animal.skeleton.len() {
         return Err(Error::Argument(format!(
             "species '{}' has {} joints but the checkpoint's animal skeleton has {}",
-            req.species.name,
+            species.name,
             skeleton.len(),
             ck.animal.skeleton.len()
         )));
     }
-    let out_frames = req.frames();
+    Ok(skeleton)
+}
+
+/// The stages that finish a clip at its output rate and length: feet on the floor, the
+/// foot-skate cleanup (when asked), tails and heads above the floor, the root in place (when
+/// asked).
+fn finish(skeleton: &Skeleton, clip: &Clip, req: &Request) -> Result<Clip> {
+    let mut clip = post::ground(skeleton, clip);
+    if req.clean_feet {
+        clip = steps::plant(skeleton, &clip);
+    }
+    let mut clip = floor::clear(skeleton, &clip)?;
+    if req.in_place {
+        clip = post::in_place(&clip);
+    }
+    Ok(clip)
+}
+
+/// One segment's motion at the output rate, `out_frames` long, before [`finish`].
+struct Piece {
+    clip: Clip,
+    source: Source,
+    repeats: usize,
+}
+
+/// The motion for `req`'s prompt (embedded as `animal_text`, `human_text`) on `skeleton`,
+/// `out_frames` frames at `req.fps`, before [`finish`].
+fn segment(
+    ck: &Checkpoint,
+    req: &Request,
+    skeleton: &Skeleton,
+    animal_text: &[f32],
+    human_text: &[f32],
+    out_frames: usize,
+) -> Result<Piece> {
     let need = post::frames_needed(out_frames, req.fps, canonical::FPS);
     let max = ck.config.model.max_frames / POOL * POOL;
     let want = need.min(max);
@@ -236,16 +349,7 @@ fn generate_in(
     }
     let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
-    let mut clip = post::ground(&skeleton, &clip);
-    if req.clean_feet {
-        clip = steps::plant(&skeleton, &clip);
-    }
-    let mut clip = floor::clear(&skeleton, &clip)?;
-    if req.in_place {
-        clip = post::in_place(&clip);
-    }
-    Ok(Generated {
-        skeleton,
+    Ok(Piece {
         clip,
         source,
         repeats,

@@ -29,6 +29,18 @@ pub enum Source {
     Library(Pick),
     /// An animal training window (real animal motion, replayed on the species).
     AnimalLibrary(Pick),
+    /// Captured animal frames played as they are (a change or hold of posture).
+    Captured {
+        /// The capture's id.
+        id: String,
+        /// First frame used (20 fps).
+        start_frame: usize,
+        /// Frames used (20 fps).
+        frames: usize,
+        /// Used mirrored left to right.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        mirrored: bool,
+    },
     /// The user's file.
     File {
         /// Its path as given.
@@ -46,7 +58,7 @@ impl Source {
     pub fn pick(&self) -> Option<&Pick> {
         match self {
             Source::Library(p) | Source::AnimalLibrary(p) => Some(p),
-            Source::File { .. } | Source::TextOnly { .. } => None,
+            Source::Captured { .. } | Source::File { .. } | Source::TextOnly { .. } => None,
         }
     }
 
@@ -55,6 +67,7 @@ impl Source {
         match self {
             Source::Library(p) => format!("human {}", p.id),
             Source::AnimalLibrary(p) => format!("animal {}", p.id),
+            Source::Captured { id, .. } => format!("captured {id}"),
             Source::File { path } => format!("file {path}"),
             Source::TextOnly { .. } => "text-only".into(),
         }
@@ -62,6 +75,9 @@ impl Source {
 
     /// Whether the source motion was used mirrored left to right.
     pub fn mirrored(&self) -> bool {
-        self.pick().is_some_and(|p| p.mirrored)
+        match self {
+            Source::Captured { mirrored, .. } => *mirrored,
+            _ => self.pick().is_some_and(|p| p.mirrored),
+        }
     }
 }

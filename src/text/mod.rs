@@ -4,5 +4,7 @@
 pub mod cache;
 pub mod cues;
 pub mod encoder;
+pub mod posture;
 pub mod prompt;
+pub mod sequence;
 pub mod words;

@@ -19,5 +19,6 @@ mod rig;
 mod roundtrip;
 mod semantics;
 mod text;
+mod timeline;
 mod train;
 pub mod util;

@@ -135,7 +135,12 @@ fn generated(
     embed: &mut Embed,
 ) -> Result<(Measures, String)> {
     let texts = generate::texts(prompt, species, registry);
-    let v = embed(&[texts.animal.as_str(), texts.human.as_str()])?;
+    let all = texts.all();
+    let embeddings = all
+        .iter()
+        .map(|t| t.to_string())
+        .zip(embed(&all)?)
+        .collect();
     let req = Request {
         prompt: prompt.to_string(),
         species: species.clone(),
@@ -146,8 +151,17 @@ fn generated(
         clean_feet,
         motion: Motion::Library,
     };
-    let g = generate::generate(ck, &req, &v[0], &v[1])?;
-    Ok((measure(&g.skeleton, &g.clip), g.source.label()))
+    let g = generate::generate_texts(ck, &req, &texts, &embeddings)?;
+    let source = match g.segments.len() {
+        0 => g.source.label(),
+        _ => g
+            .segments
+            .iter()
+            .map(|p| p.source.label())
+            .collect::<Vec<_>>()
+            .join(" + "),
+    };
+    Ok((measure(&g.skeleton, &g.clip), source))
 }
 
 /// Runs `cases` with each of `seeds` on `ck` (with `omg generate`'s foot-skate cleanup when

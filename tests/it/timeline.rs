@@ -1,0 +1,153 @@
+//! Composed prompts through the real binary and the shipped checkpoint (issue 37): sequences
+//! play their segments in order, changes of posture start in the posture before and end in
+//! the new one, joins do not pop, the manifest lists the segments, and a bad explicit timeline
+//! is refused with the job file's line. Needs the text model (skipped with a reason otherwise).
+
+use std::path::Path;
+
+use omg::batch::manifest::Manifest;
+use omg::data::canonical;
+use omg::io::bvh::BvhFile;
+use omg::motion::fk;
+use omg::species::shoulder_height;
+
+use super::util::{generate_bvh, have_text_model, omg, scratch, text};
+
+/// Per frame (hips ÷ standing height, chest ÷ shoulder height) on the species' own skeleton.
+fn heights(species: &str, file: &BvhFile) -> Vec<(f64, f64)> {
+    let skeleton = omg::species::find(species).unwrap().skeleton().unwrap();
+    let h = canonical::standing_height(&skeleton);
+    let s = shoulder_height(&skeleton);
+    let chest = skeleton.roles().unwrap().primal[6].0;
+    let p = fk::positions(&file.skeleton, &file.clip);
+    let j = file.skeleton.len();
+    (0..file.clip.frames())
+        .map(|f| (p[f * j].y / h, p[f * j + chest].y / s))
+        .collect()
+}
+
+fn manifest(dir: &Path) -> Manifest {
+    Manifest::read(&dir.join("manifest.json")).unwrap()
+}
+
+#[test]
+fn changes_of_posture_start_in_the_posture_before() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    for species in ["fox", "dog", "horse"] {
+        for (prompt, starts_low, ends_low) in [
+            ("sits down", false, true),
+            ("lies down", false, true),
+            ("stands up", true, false),
+        ] {
+            let prompt = format!("a {species} {prompt}");
+            let out = dir.path().join(species).join(prompt.replace(' ', "-"));
+            let args = ["--species", species, "--formats", "bvh", "--seed", "1"];
+            let file = generate_bvh(&[&[prompt.as_str()], &args[..]].concat(), &out);
+            let hh = heights(species, &file);
+            let (first, last) = (hh[0].0, hh[hh.len() - 1].0);
+            // Standing hips are near 1 standing height, seated or lying ones under 0.5.
+            let low = |v: f64| v < 0.55;
+            assert_eq!(
+                low(first),
+                starts_low,
+                "{prompt}: hips {first:.2} at the start"
+            );
+            assert_eq!(low(last), ends_low, "{prompt}: hips {last:.2} at the end");
+            let m = manifest(&out);
+            let parts = &m.tasks[0].segments;
+            assert!(
+                parts.iter().any(|p| p.step == "change"),
+                "{prompt}: {parts:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_sequence_plays_its_segments_in_order_and_joins_without_a_pop() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let prompt = "a dog walks forward, then sits down";
+    for seed in ["0", "3"] {
+        let out = dir.path().join(seed);
+        let args = ["--species", "dog", "--formats", "bvh", "--seed", seed];
+        let file = generate_bvh(&[&[prompt], &args[..]].concat(), &out);
+        let m = manifest(&out);
+        let t = &m.tasks[0];
+        assert_eq!(t.segments.len(), 2, "{:?}", t.segments);
+        // The segments tile the clip in order.
+        let mut next = 0;
+        for p in &t.segments {
+            assert_eq!(p.start_frame, next, "{:?}", t.segments);
+            next += p.frames;
+        }
+        assert_eq!(next, t.frames);
+        assert_eq!(t.segments[0].step, "action");
+        assert_eq!(t.segments[1].step, "change");
+        // The first half walks (the root travels), the end is seated.
+        let root = file.clip.root_translation();
+        let half = t.segments[1].start_frame;
+        let walked = (root[half] - root[0]).with_y(0.0).length();
+        let h = canonical::standing_height(&omg::species::find("dog").unwrap().skeleton().unwrap());
+        assert!(walked > 0.5 * h, "walked {walked:.2} m in the first half");
+        let hh = heights("dog", &file);
+        assert!(
+            hh[0].0 > 0.75 && hh[hh.len() - 1].0 < 0.55,
+            "{:?}",
+            (hh[0], hh[hh.len() - 1])
+        );
+        // No joint jumps at the join more than the fastest frame of the walk before it.
+        let p = fk::positions(&file.skeleton, &file.clip);
+        let j = file.skeleton.len();
+        let step = |f: usize| {
+            (0..j)
+                .map(|k| (p[(f + 1) * j + k] - p[f * j + k]).length())
+                .fold(0.0, f64::max)
+        };
+        let walking = (1..half - 2).map(step).fold(0.0, f64::max);
+        let join = (half - 2..half + 2).map(step).fold(0.0, f64::max);
+        assert!(
+            join <= 1.5 * walking,
+            "join step {join:.3} m, walking {walking:.3} m"
+        );
+    }
+}
+
+#[test]
+fn an_explicit_timeline_keeps_its_times_and_a_bad_one_names_its_line() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let out = dir.path().join("t");
+    let args = ["--species", "dog", "--formats", "bvh", "--seconds", "5"];
+    let prompt = "a dog walks # 0 # 2; turns left # 2 # 3.5; sits down # 3.5 # 5";
+    generate_bvh(&[&[prompt], &args[..]].concat(), &out);
+    let t = &manifest(&out).tasks[0];
+    let starts: Vec<usize> = t.segments.iter().map(|p| p.start_frame).collect();
+    assert_eq!(starts, [0, 60, 105], "{:?}", t.segments);
+    assert_eq!(t.segments[1].text, "a dog turns left");
+    let jobs = dir.path().join("jobs.toml");
+    std::fs::write(
+        &jobs,
+        "[[job]]\nname = \"t\"\nspecies = [\"dog\"]\nprompts = [\n  \"a dog walks # 0 # 2; sits # 1 # 3\",\n]\n",
+    )
+    .unwrap();
+    let r = omg(&[
+        "batch",
+        jobs.to_str().unwrap(),
+        "--out",
+        dir.path().join("b").to_str().unwrap(),
+    ]);
+    assert!(!r.status.success());
+    let said = text(&r);
+    assert!(
+        said.contains("jobs.toml:5") && said.contains("overlapping"),
+        "{said}"
+    );
+}
