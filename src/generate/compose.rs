@@ -167,8 +167,19 @@ pub fn generate(
     let mut parts = Vec::with_capacity(steps.len());
     let mut posture = intents.first().map_or(Posture::Standing, |i| i.first());
     for (k, p) in steps.iter().enumerate() {
-        let seed = req.seed.wrapping_add(k as u64);
         let text = &texts.segments[p.segment];
+        // A repeated segment ("jumps twice") replays its first take, so the repeats agree: a
+        // short segment cut from a longer window can miss its action, and a second take from
+        // another window missed it where the first did not.
+        let same = |q: &Planned| match (q.step, p.step) {
+            (Step::Action(_), Step::Action(_)) => true,
+            (a, b) => a == b,
+        };
+        let first = steps[..k]
+            .iter()
+            .position(|q| same(q) && texts.segments[q.segment] == *text)
+            .unwrap_or(k);
+        let seed = req.seed.wrapping_add(first as u64);
         let action = || -> Result<(Clip, Source)> {
             let sub = Request {
                 prompt: text.animal.clone(),

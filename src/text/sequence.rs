@@ -6,7 +6,8 @@
 //!   "then", "and then", "next", "afterwards", "finally", "before" and "after" (which puts its
 //!   clause first), at semicolons, and at commas between clauses that each name an action
 //!   ([`crate::text::cues`]). "twice", "three times", "N times" and "again" repeat a segment;
-//!   "back and forth" walks out, turns round and walks back. A segment without its own subject
+//!   "back and forth" walks out, turns round and walks back; "and" splits only between a change
+//!   of posture and an action ("stands up and walks away"). A segment without its own subject
 //!   ("sits down", "it sits down") takes the first segment's ("a dog").
 //! - **Timelines.** Segments separated by `;`, each `text # start # end` (seconds, the STMC
 //!   form) or `text # seconds` (a duration): `a dog walks # 0 # 3; sits down # 3 # 6`. Times are
@@ -20,6 +21,7 @@
 use crate::species::Species;
 
 use super::cues::cues;
+use super::posture::{intent, Intent};
 use super::prompt;
 
 /// Most segments one prompt may hold.
@@ -243,7 +245,9 @@ fn sentence(text: &str) -> Vec<Segment> {
     let mut clauses: Vec<String> = Vec::new();
     for part in text.split(';') {
         for piece in split_commas(part) {
-            clauses.extend(split_words(&piece));
+            for clause in split_words(&piece) {
+                clauses.extend(split_and(&clause));
+            }
         }
     }
     let mut out = Vec::new();
@@ -321,6 +325,27 @@ fn split_words(text: &str) -> Vec<String> {
     }
     push_clause(&mut out, &words[from..], reverse_next);
     out
+}
+
+/// `clause` split at an "and" between a change of posture and an action ("stands up and walks
+/// away", "walks over and lies down"); "walks and turns right" (both standing) and "lies down and
+/// falls asleep" (the second keeps the posture) stay whole.
+fn split_and(clause: &str) -> Vec<String> {
+    let words: Vec<&str> = clause.split_whitespace().collect();
+    for (i, w) in words.iter().enumerate() {
+        if !w.eq_ignore_ascii_case("and") || i == 0 || i + 1 == words.len() {
+            continue;
+        }
+        let (left, right) = (words[..i].join(" "), words[i + 1..].join(" "));
+        let (a, b) = (intent(&left), intent(&right));
+        let change = |x: Intent| matches!(x, Intent::Change { .. });
+        if a != b && a != Intent::Keep && b != Intent::Keep && (change(a) || change(b)) {
+            let mut out = vec![left];
+            out.extend(split_and(&right));
+            return out;
+        }
+    }
+    vec![clause.to_string()]
 }
 
 /// Appends the clause of `words` (before the one last pushed when `first`).
@@ -455,6 +480,10 @@ mod tests {
         assert_eq!(
             texts("a fox sniffs the ground before it lies down"),
             ["a fox sniffs the ground", "a fox lies down"]
+        );
+        assert_eq!(
+            texts("a dog stands up and walks away"),
+            ["a dog stands up", "a dog walks away"]
         );
         assert_eq!(
             texts("a dog walks, sits, and finally lies down"),

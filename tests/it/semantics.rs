@@ -35,7 +35,10 @@ fn semantic_suite_reports_every_case_and_its_checks_hold_on_real_motion() {
         assert!(md.contains(o["case"]["prompt"].as_str().unwrap()), "{o}");
         let source = o["source"].as_str().unwrap();
         assert!(
-            source.starts_with("human ") || source.starts_with("animal ") || source == "text-only",
+            ["human ", "animal ", "captured "]
+                .iter()
+                .any(|k| source.starts_with(k))
+                || source == "text-only",
             "{source}"
         );
     }
