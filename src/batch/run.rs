@@ -403,8 +403,7 @@ impl Running<'_> {
             motion,
             ck,
             character,
-            texts,
-            &self.embeddings,
+            (texts, &self.embeddings),
             self.out,
             &mut record,
         );

@@ -108,8 +108,7 @@ pub(super) fn run(
     motion: Motion,
     ck: &Checkpoint,
     character: Option<&Character>,
-    texts: &Texts,
-    embeddings: &Embeddings,
+    (texts, embeddings): (&Texts, &Embeddings),
     out: &Path,
     record: &mut TaskRecord,
 ) -> Result<()> {

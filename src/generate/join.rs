@@ -86,7 +86,7 @@ pub fn append(skeleton: &Skeleton, a: &Clip, b: &Clip) -> Result<Clip> {
     let stiffness = 2.0 * std::f64::consts::LN_2 / HALF_LIFE;
     let mut root: Vec<DVec3> = root_a.to_vec();
     let mut rotations = a.rotations().to_vec();
-    for f in 0..m {
+    for (f, &base) in b_root.iter().enumerate() {
         let t = f as f64 * dt;
         let decay = (-stiffness * t).exp();
         let spring = |x: DVec3, v: DVec3| (x + (v + stiffness * x) * t) * decay;
@@ -94,7 +94,7 @@ pub fn append(skeleton: &Skeleton, a: &Clip, b: &Clip) -> Result<Clip> {
         // and leaves the distance it covered (the body does not slide back onto the new path).
         let vertical = spring(root_offset, DVec3::new(0.0, root_rate.y, 0.0));
         let carried = DVec3::new(root_rate.x, 0.0, root_rate.z) * (1.0 - decay) / stiffness;
-        root.push(b_root[f] + vertical + carried);
+        root.push(base + vertical + carried);
         for j in 0..joints {
             let offset = exp(spring(rot_offset[j], rot_rate[j]));
             rotations.push((offset * aligned.pose(f)[j]).normalize());

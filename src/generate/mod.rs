@@ -330,24 +330,24 @@ fn segment(
         transfer,
     } = sourced;
     let size =
-        canonical::standing_height(&skeleton) / canonical::standing_height(&ck.animal.skeleton);
+        canonical::standing_height(skeleton) / canonical::standing_height(&ck.animal.skeleton);
     let captured = matches!(body, Body::Captured(_));
     let mut clip = match body {
-        Body::Latent(z) => post::smooth_rotations(&latent::decode(ck, &skeleton, &z, frames)?)?,
+        Body::Latent(z) => post::smooth_rotations(&latent::decode(ck, skeleton, &z, frames)?)?,
         // Captured on the dataset's animal: the species' own bone lengths, its path scaled by
         // the two standing heights.
         Body::Captured(c) => c.scaled(size),
     };
     if source.mirrored() {
-        clip = mirror::mirror(&skeleton, &clip)?;
+        clip = mirror::mirror(skeleton, &clip)?;
     }
     let depth = head::depth(&cues(&req.prompt));
-    let mut clip = transfer.apply(ck, &skeleton, &clip, frames, depth)?;
+    let mut clip = transfer.apply(ck, skeleton, &clip, frames, depth)?;
     if captured {
         // Its timing too, for dynamic similarity on a bigger species.
         clip = post::dynamic_timing(&clip, size);
     }
-    let (clip, repeats) = post::fit_length(&skeleton, &clip, need)?;
+    let (clip, repeats) = post::fit_length(skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     Ok(Piece {
         clip,
