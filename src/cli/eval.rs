@@ -140,8 +140,15 @@ fn semantics(
     )?;
     report.write(out)?;
     let (pass, all) = report.passed();
+    let seq = |held: bool| {
+        let of: Vec<_> = (report.sequences.iter())
+            .filter(|o| o.case.held_out == held)
+            .collect();
+        (of.iter().filter(|o| o.pass).count(), of.len())
+    };
+    let ((t, tn), (h, hn)) = (seq(false), seq(true));
     eprintln!(
-        "{pass} of {all} pass ({:.0} %); wrote {}",
+        "{pass} of {all} pass ({:.0} %); sequences {t} of {tn}, held out {h} of {hn}; wrote {}",
         100.0 * pass as f64 / all.max(1) as f64,
         out.join("semantics.md").display()
     );

@@ -14,6 +14,7 @@ use crate::io::atomic::write_atomic;
 use super::evaluator::Evaluator;
 use super::protocol::{self, Settings, System};
 use super::report::Report;
+use super::semantics::sequences::{self, SequenceOutcome, Variety};
 use super::semantics::{self, calibration, Outcome};
 use super::sources::Sources;
 use super::Embed;
@@ -304,6 +305,10 @@ impl Report {
 pub struct SemanticReport {
     /// Every case × seed.
     pub outcomes: Vec<Outcome>,
+    /// Every sequence case × seed.
+    pub sequences: Vec<SequenceOutcome>,
+    /// Each single case's variety over seeds (empty in the quick suite).
+    pub variety: Vec<Variety>,
     /// The checks on real labelled motion, when a dataset was given.
     pub calibration: Option<Vec<calibration::Calibration>>,
     /// Checkpoint name and hash.
@@ -331,15 +336,26 @@ pub fn semantic_suite(
     } else {
         (semantics::CASES.to_vec(), seeds)
     };
+    let sequence_cases: Vec<_> = match quick {
+        true => sequences::SEQUENCES.iter().step_by(4).copied().collect(),
+        false => sequences::SEQUENCES.to_vec(),
+    };
     if seeds.is_empty() {
         return Err(Error::Argument(
             "--seeds: expected at least one seed".into(),
         ));
     }
     let outcomes = semantics::run(ck, &cases, seeds, clean_feet, embed)?;
+    let sequences = sequences::run(ck, &sequence_cases, seeds, embed)?;
+    let variety = match quick {
+        true => Vec::new(),
+        false => sequences::variety(ck, &cases, embed)?,
+    };
     let calibration = dataset.map(calibration::calibrate).transpose()?;
     Ok(SemanticReport {
         outcomes,
+        sequences,
+        variety,
         calibration,
         checkpoint: format!("{} ({})", ck.name, &ck.sha256[..12]),
         command,
@@ -365,6 +381,8 @@ impl SemanticReport {
         );
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
         let mut md = semantics::markdown(&self.outcomes, &heading);
+        md.push('\n');
+        md.push_str(&sequences::markdown(&self.sequences, &self.variety));
         if let Some(c) = &self.calibration {
             md.push_str("\n## The checks on real motion\n\n");
             md.push_str(&calibration::markdown(c));
@@ -374,6 +392,8 @@ impl SemanticReport {
             "checkpoint": self.checkpoint,
             "pass_rate": semantics::pass_rate(&self.outcomes),
             "outcomes": self.outcomes,
+            "sequences": self.sequences,
+            "variety": self.variety,
             "calibration": self.calibration,
         }))
         .expect("report serialises");

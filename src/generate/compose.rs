@@ -25,7 +25,7 @@ use crate::text::posture::{intent, Intent, Posture};
 use crate::text::sequence::{self, Timeline};
 
 use super::checkpoint::Checkpoint;
-use super::postures::Span;
+use super::postures::{self, Span};
 use super::{embedding, finish, join, post, segment, species_skeleton};
 use super::{Embeddings, Generated, Request, Source, Texts};
 
@@ -39,6 +39,13 @@ pub const LEAD: f64 = 0.25;
 
 /// Most time before the body leaves its posture in a change, seconds.
 pub const MAX_LEAD: f64 = 1.5;
+
+/// Takes of an action tried for one that starts in the posture before it.
+pub const TAKES: u64 = 4;
+
+/// Seed step between those takes (seeds from the library's close matches on pick seeded
+/// starts, see [`super::retrieval::Library::choose`]).
+pub const TAKE_STRIDE: u64 = 1;
 
 /// One step of a composed clip, as the manifest records it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -180,17 +187,27 @@ pub fn generate(
             .position(|q| same(q) && texts.segments[q.segment] == *text)
             .unwrap_or(k);
         let seed = req.seed.wrapping_add(first as u64);
+        // An action starts in the posture it is done in: a take that starts elsewhere (a run
+        // window that opens with the dog still seated) gives way to the next seed's.
         let action = || -> Result<(Clip, Source)> {
-            let sub = Request {
-                prompt: text.animal.clone(),
-                seconds: p.frames as f64 / req.fps,
-                seed,
-                ..req.clone()
-            };
             let a = embedding(embeddings, &text.animal)?;
             let h = embedding(embeddings, &text.human)?;
-            let piece = segment(ck, &sub, &skeleton, a, h, p.frames)?;
-            Ok((piece.clip, piece.source))
+            let mut first = None;
+            for t in 0..TAKES {
+                let sub = Request {
+                    prompt: text.animal.clone(),
+                    seconds: p.frames as f64 / req.fps,
+                    seed: seed.wrapping_add(t * TAKE_STRIDE),
+                    ..req.clone()
+                };
+                let piece = segment(ck, &sub, &skeleton, a, h, p.frames)?;
+                let starts = postures::at(&skeleton, &piece.clip, 0);
+                if starts.is_none_or(|q| q == posture) {
+                    return Ok((piece.clip, piece.source));
+                }
+                first.get_or_insert((piece.clip, piece.source));
+            }
+            Ok(first.expect("at least one take"))
         };
         // A change or hold no capture shows is played as the segment's action.
         let (from, to, played) = match p.step {

@@ -224,6 +224,25 @@ fn pick(n: usize, seed: u64) -> Option<(usize, bool, Option<u64>)> {
     })
 }
 
+/// The posture of frame `frame` of `clip` on `skeleton` (by [`BARS`]).
+pub fn at(skeleton: &Skeleton, clip: &Clip, frame: usize) -> Option<Posture> {
+    let chest = skeleton.roles().map_or(0, |r| r.primal[6].0);
+    let mut pose = Vec::new();
+    fk::pose_world(
+        skeleton,
+        clip,
+        frame.min(clip.frames().saturating_sub(1)),
+        &mut pose,
+    );
+    let h = canonical::standing_height(skeleton);
+    let s = shoulder_height(skeleton).max(1e-3);
+    label(
+        pose[0].translation.y / h,
+        pose[chest].translation.y / s,
+        &BARS,
+    )
+}
+
 /// Each frame's posture on `clip` (`h` standing height, `s` shoulder height, `chest` joint).
 fn labels(skeleton: &Skeleton, clip: &Clip, h: f64, s: f64, chest: usize) -> Vec<Option<Posture>> {
     let joints = skeleton.len();

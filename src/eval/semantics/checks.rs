@@ -55,7 +55,20 @@ pub enum Expect {
     Kick(Side),
     /// The head drops to at most 75 % of its rest height, and 15 % below where it started.
     LowerHead,
+    /// Starts standing (hips at least 85 % of standing height over the first tenth) and ends
+    /// as [`Expect::Sit`] asks.
+    SitDown,
+    /// Starts standing as [`Expect::SitDown`] does and ends as [`Expect::LieDown`] asks.
+    LieDownFromStanding,
+    /// Starts low (hips at most 60 % of standing height) and ends standing (at least 85 %).
+    StandUp,
 }
+
+/// Hips over the first tenth (÷ standing height) at or above which a clip starts standing.
+pub const STARTS_STANDING: f64 = 0.85;
+
+/// Hips over the first tenth at or below which a clip starts seated or lying.
+pub const STARTS_LOW: f64 = 0.6;
 
 impl Expect {
     /// A short name for tables.
@@ -78,6 +91,9 @@ impl Expect {
             Expect::RaisePaw(s) => format!("raise {} front paw", side(s)),
             Expect::Kick(s) => format!("kick {} hind leg", side(s)),
             Expect::LowerHead => "lower head".into(),
+            Expect::SitDown => "sit down".into(),
+            Expect::LieDownFromStanding => "lie down from standing".into(),
+            Expect::StandUp => "stand up".into(),
         }
     }
 }
@@ -349,6 +365,27 @@ pub fn judge(expect: Expect, m: &Measures, walk_speed: Option<f64>) -> (bool, St
                 m.head_min, m.head_start
             ),
         ),
+        Expect::SitDown | Expect::LieDownFromStanding => {
+            let end = match expect {
+                Expect::SitDown => Expect::Sit,
+                _ => Expect::LieDown,
+            };
+            let (ends, detail) = judge(end, m, walk_speed);
+            (
+                m.hips_start >= STARTS_STANDING && ends,
+                format!(
+                    "hips start {:.2} h (≥ {STARTS_STANDING:.2}), {detail}",
+                    m.hips_start
+                ),
+            )
+        }
+        Expect::StandUp => (
+            m.hips_start <= STARTS_LOW && m.hips_end >= STARTS_STANDING,
+            format!(
+                "hips start {:.2} h (≤ {STARTS_LOW:.2}), end {:.2} h (≥ {STARTS_STANDING:.2})",
+                m.hips_start, m.hips_end
+            ),
+        ),
     }
 }
 
@@ -429,5 +466,20 @@ mod tests {
         assert!(passes(Expect::LieDown, &down));
         assert!(passes(Expect::LowerHead, &down));
         assert!(!passes(Expect::Sit, &down), "the head went down too");
+    }
+
+    #[test]
+    fn changes_of_posture_compare_the_start_with_the_end() {
+        let sinking = dog_clip(|_| DVec3::ZERO, |_| 0.0, |t| 1.0 - 0.6 * (t / 4.0));
+        assert!(passes(Expect::LieDownFromStanding, &sinking));
+        assert!(!passes(Expect::StandUp, &sinking));
+        let low = dog_clip(|_| DVec3::ZERO, |_| 0.0, |_| 0.4);
+        assert!(
+            !passes(Expect::LieDownFromStanding, &low),
+            "lying throughout"
+        );
+        let rising = dog_clip(|_| DVec3::ZERO, |_| 0.0, |t| 0.4 + 0.6 * (t / 4.0));
+        assert!(passes(Expect::StandUp, &rising));
+        assert!(!passes(Expect::SitDown, &rising));
     }
 }

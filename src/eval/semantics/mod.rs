@@ -8,9 +8,12 @@
 //!
 //! - [`checks`]: the measures and the pass rules.
 //! - [`calibration`]: the checks on real labelled motion, to show they measure what they claim.
+//! - [`sequences`]: composed prompts judged part by part over time (a held-out slice reported
+//!   apart), and the variety of each single case over seeds.
 
 pub mod calibration;
 pub mod checks;
+pub mod sequences;
 
 use serde::Serialize;
 
