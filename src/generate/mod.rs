@@ -347,6 +347,9 @@ fn segment(
         // Its timing too, for dynamic similarity on a bigger species.
         clip = post::dynamic_timing(&clip, size);
     }
+    if let Some(pace) = source.pick().and_then(|p| p.pace) {
+        clip = post::paced(&clip, pace);
+    }
     let (clip, repeats) = post::fit_length(skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
     Ok(Piece {
@@ -440,6 +443,7 @@ fn from_library(
         rank: c.rank,
         start_frame: start * POOL,
         mirrored,
+        pace: (c.pace != 1.0).then_some(c.pace),
     };
     let source = if from_animal {
         Source::AnimalLibrary(pick)

@@ -103,6 +103,17 @@ pub fn dynamic_timing(clip: &Clip, size: f64) -> Clip {
     )
 }
 
+/// `clip` played at `pace` times its rate (its frames kept, its frame rate scaled).
+pub fn paced(clip: &Clip, pace: f64) -> Clip {
+    Clip::from_parts(
+        clip.fps() * pace,
+        clip.joint_count(),
+        clip.root_translation().to_vec(),
+        clip.rotations().to_vec(),
+        clip.animated_offsets().to_vec(),
+    )
+}
+
 fn with_root(clip: &Clip, root: Vec<DVec3>) -> Clip {
     Clip::from_parts(
         clip.fps(),

@@ -16,6 +16,10 @@ pub const TOP_K: usize = 4;
 /// the ground" 0.55 against "a person walks ahead wearily".
 pub const MIN_SIMILARITY: f32 = 0.55;
 
+/// Most a seed past the first rounds of close matches slows its window (a fraction of its
+/// rate): a take at a different pace is another take of the same action.
+pub const SLOWER: f64 = 0.15;
+
 /// Matches further than this below the best are not among the seed's choices.
 pub const CLOSE: f32 = 0.1;
 
@@ -149,13 +153,18 @@ pub struct Choice {
     pub latent_frames: usize,
     /// Ranking score of the best match (rank 0), to compare libraries by.
     pub best: f32,
+    /// Playback rate of the window (1 = as captured; seeds past the first rounds play it up to
+    /// [`SLOWER`] slower, for variety within the prompt's meaning).
+    pub pace: f64,
 }
 
 impl Library {
     /// The window for `query`, wanting `frames` frames (20 fps; [`Library::rank`] prefers
     /// windows that long): seeds 0..k pick the k close matches (at most [`TOP_K`], each scoring
     /// within [`CLOSE`] of the best and fitting at least [`MIN_SIMILARITY`]) in order, seed 0 the
-    /// best; seeds from k on also start at a seeded latent frame when the window is long enough.
+    /// best; when the query names no side, seeds k..2k the same matches mirrored; later seeds
+    /// also start at a seeded latent frame when the window is long enough, play it up to
+    /// [`SLOWER`] slower (and are mirrored every other round of k).
     /// `Err` carries the best fit when nothing fits (`None` for an empty library).
     pub fn choose(
         &self,
@@ -178,15 +187,23 @@ impl Library {
             .take(TOP_K)
             .take_while(|m| m.score >= best - CLOSE)
             .collect();
-        let k = close.len();
-        let rank = (seed % k as u64) as usize;
-        let pick = close[rank].clone();
+        let k = close.len() as u64;
+        let rank = (seed % k) as usize;
+        let mut pick = close[rank].clone();
+        // A prompt that names no side may be played either way round: the next k seeds take
+        // the same matches mirrored.
+        let sides = if query.cues.side.is_none() { 2 } else { 1 };
+        if (seed / k) % sides == 1 {
+            pick.mirrored = !pick.mirrored;
+        }
         let available = self.entries[pick.entry].latent_frames;
         let used = available.min(frames.div_ceil(POOL));
-        let start = if seed >= k as u64 {
-            crate::rng::Rng(seed).below(available - used + 1)
+        let (start, pace) = if seed >= k * sides {
+            let start = crate::rng::Rng(seed).below(available - used + 1);
+            let pace = 1.0 - SLOWER * crate::rng::Rng(seed.wrapping_mul(0x9e37_79b9)).unit();
+            (start, pace)
         } else {
-            0
+            (0, 1.0)
         };
         Ok(Choice {
             pick,
@@ -194,6 +211,7 @@ impl Library {
             start,
             latent_frames: used,
             best,
+            pace,
         })
     }
 
@@ -598,8 +616,12 @@ mod tests {
         assert_eq!((pick(1).pick.entry, pick(1).rank), (1, 1));
         assert_eq!((pick(0).start, pick(1).start), (0, 0));
         assert_eq!(pick(0).latent_frames, 10);
-        // From seed k = 2 on the matches repeat with seeded starts inside the window.
-        let starts: Vec<usize> = (2..12).map(|s| pick(s).start).collect();
+        // Seeds k..2k (k = 2) take them mirrored, the query naming no side.
+        assert_eq!((pick(2).pick.entry, pick(2).pick.mirrored), (0, true));
+        assert_eq!((pick(3).pick.entry, pick(3).start), (1, 0));
+        assert!(!pick(4).pick.mirrored);
+        // From seed 2k on the matches repeat with seeded starts inside the window.
+        let starts: Vec<usize> = (4..14).map(|s| pick(s).start).collect();
         assert!(starts.iter().all(|&s| s + 10 <= 30), "{starts:?}");
         assert!(starts.iter().any(|&s| s > 0), "{starts:?}");
         assert_eq!(pick(7).pick.entry, 1);

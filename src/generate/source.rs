@@ -19,6 +19,9 @@ pub struct Pick {
     /// Used mirrored left to right: the window shows the other side than the prompt names.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub mirrored: bool,
+    /// Played at this fraction of its rate (absent: as captured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pace: Option<f64>,
 }
 
 /// The human motion a generation used, as the manifest records it.

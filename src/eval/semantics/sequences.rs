@@ -198,6 +198,8 @@ pub struct Variety {
     pub distinct: usize,
     /// Smallest RMS difference (metres) between two seeds' takes.
     pub closest: f64,
+    /// Takes that pass the case's check.
+    pub passing: usize,
 }
 
 /// `prompt` on `species` generated with `seed` over `seconds` as `omg generate` does.
@@ -321,8 +323,18 @@ pub fn variety(ck: &Checkpoint, cases: &[Case], embed: &mut Embed) -> Result<Vec
         let sp = species::lookup(c.species, &registry)
             .map_err(|e| Error::Argument(format!("semantic case {:?}: {e}", c.prompt)))?;
         let mut takes = Vec::new();
+        let mut passing = 0;
         for seed in 0..VARIETY_SEEDS {
             let g = generated(ck, &registry, &sp, c.prompt, seed, super::SECONDS, embed)?;
+            let walk = match c.expect == Run {
+                true => {
+                    let w = format!("a {} walks forward", sp.name);
+                    let g = generated(ck, &registry, &sp, &w, seed, super::SECONDS, embed)?;
+                    Some(measure(&g.skeleton, &g.clip).speed)
+                }
+                false => None,
+            };
+            passing += usize::from(judge(c.expect, &measure(&g.skeleton, &g.clip), walk).0);
             takes.push(relative(&g.skeleton, &g.clip));
         }
         let mut kept: Vec<&Vec<DVec3>> = Vec::new();
@@ -340,6 +352,7 @@ pub fn variety(ck: &Checkpoint, cases: &[Case], embed: &mut Embed) -> Result<Vec
             species: c.species,
             distinct: kept.len(),
             closest,
+            passing,
         });
     }
     Ok(out)
@@ -389,9 +402,13 @@ pub fn markdown(sequences: &[SequenceOutcome], variety: &[Variety]) -> String {
     }
     if !variety.is_empty() {
         let five = variety.iter().filter(|v| v.distinct >= 5).count();
+        let all = variety
+            .iter()
+            .filter(|v| v.passing as u64 == VARIETY_SEEDS)
+            .count();
         let _ = writeln!(
             s,
-            "\n## Variety\n\n**{five} of {} prompts have at least 5 of {VARIETY_SEEDS} seeds that differ** (each kept take ≥ {DISTINCT} m RMS in root-relative joint positions from every other kept one).\n\n| prompt | species | distinct takes | closest pair (m RMS) |\n|---|---|---:|---:|",
+            "\n## Variety\n\n**{five} of {} prompts have at least 5 of {VARIETY_SEEDS} seeds that differ** (each kept take ≥ {DISTINCT} m RMS in root-relative joint positions from every other kept one); **{all} pass their check with every seed**.\n\n| prompt | species | distinct takes | closest pair (m RMS) | seeds passing |\n|---|---|---:|---:|---:|",
             variety.len()
         );
         let mut sorted: Vec<&Variety> = variety.iter().collect();
@@ -399,8 +416,8 @@ pub fn markdown(sequences: &[SequenceOutcome], variety: &[Variety]) -> String {
         for v in sorted {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.3} |",
-                v.prompt, v.species, v.distinct, v.closest
+                "| {} | {} | {} | {:.3} | {} |",
+                v.prompt, v.species, v.distinct, v.closest, v.passing
             );
         }
     }
