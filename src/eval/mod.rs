@@ -12,6 +12,7 @@
 
 pub mod evaluator;
 pub mod features;
+pub mod joins;
 pub mod metrics;
 pub mod prompts;
 pub mod protocol;

@@ -12,6 +12,7 @@ use crate::generate::checkpoint::Checkpoint;
 use crate::io::atomic::write_atomic;
 
 use super::evaluator::Evaluator;
+use super::joins;
 use super::protocol::{self, Settings, System};
 use super::report::Report;
 use super::semantics::sequences::{self, SequenceOutcome, Variety};
@@ -307,6 +308,8 @@ pub struct SemanticReport {
     pub outcomes: Vec<Outcome>,
     /// Every sequence case × seed.
     pub sequences: Vec<SequenceOutcome>,
+    /// The real captures' transition metrics the joins are held to.
+    pub real: joins::Real,
     /// Each single case's variety over seeds (empty in the quick suite).
     pub variety: Vec<Variety>,
     /// The checks on real labelled motion, when a dataset was given.
@@ -346,7 +349,8 @@ pub fn semantic_suite(
         ));
     }
     let outcomes = semantics::run(ck, &cases, seeds, clean_feet, embed)?;
-    let sequences = sequences::run(ck, &sequence_cases, seeds, embed)?;
+    let real = joins::real(ck, semantics::FPS)?;
+    let sequences = sequences::run(ck, &sequence_cases, seeds, real.median_jerk, embed)?;
     let variety = match quick {
         true => Vec::new(),
         false => sequences::variety(ck, &cases, embed)?,
@@ -355,6 +359,7 @@ pub fn semantic_suite(
     Ok(SemanticReport {
         outcomes,
         sequences,
+        real,
         variety,
         calibration,
         checkpoint: format!("{} ({})", ck.name, &ck.sha256[..12]),
@@ -382,7 +387,11 @@ impl SemanticReport {
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
         let mut md = semantics::markdown(&self.outcomes, &heading);
         md.push('\n');
-        md.push_str(&sequences::markdown(&self.sequences, &self.variety));
+        md.push_str(&sequences::markdown(
+            &self.sequences,
+            &self.real,
+            &self.variety,
+        ));
         if let Some(c) = &self.calibration {
             md.push_str("\n## The checks on real motion\n\n");
             md.push_str(&calibration::markdown(c));
@@ -393,6 +402,7 @@ impl SemanticReport {
             "pass_rate": semantics::pass_rate(&self.outcomes),
             "outcomes": self.outcomes,
             "sequences": self.sequences,
+            "real_joins": self.real,
             "variety": self.variety,
             "calibration": self.calibration,
         }))

@@ -13,7 +13,7 @@ use crate::motion::{Clip, Skeleton};
 
 /// Half-life of the offset's decay at a join, seconds (the spring's offset with no initial
 /// rate halves in this time; inertialization blends take 0.2–0.5 s in games).
-pub const HALF_LIFE: f64 = 0.15;
+pub const HALF_LIFE: f64 = 0.25;
 
 /// `pieces` (clips on `skeleton` at one frame rate) one after another; returns the clip and the
 /// first frame of each piece in it.
@@ -164,8 +164,8 @@ mod tests {
                 .fold(0.0, f64::max)
         };
         assert!(step(29) < 0.06, "step over the join {}", step(29));
-        // Within half a second the bend is the new clip's.
-        let bend = joined.pose(29 + 20)[5].angle_between(DQuat::from_rotation_x(0.8));
+        // Within a second the bend is the new clip's.
+        let bend = joined.pose(29 + 30)[5].angle_between(DQuat::from_rotation_x(0.8));
         assert!(bend < 0.05, "bend off by {bend}");
         // And it faces the way the first clip went.
         let heading = canonical::frame_heading(&s, &joined, 89).expect("heading");

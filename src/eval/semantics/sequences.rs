@@ -20,6 +20,7 @@ use crate::species::{self, Species};
 
 use super::checks::{judge, measure, Expect, Side};
 use super::{Case, Embed, FPS};
+use crate::eval::joins::{self, Real, Transition};
 
 /// Clip length of a sequence case, seconds (more than a single case: several things happen).
 pub const SECONDS: f64 = 8.0;
@@ -185,6 +186,8 @@ pub struct SequenceOutcome {
     pub parts: Vec<(bool, String)>,
     /// The steps the clip was made of (`change captured …`).
     pub steps: String,
+    /// The transition metrics at each join between steps.
+    pub joins: Vec<Transition>,
 }
 
 /// One single-action case's variety over [`VARIETY_SEEDS`] seeds.
@@ -246,11 +249,13 @@ fn span(clip: &Clip, from: f64, to: f64) -> Result<Clip> {
     )
 }
 
-/// Runs the sequence `cases` with each of `seeds` on `ck`.
+/// Runs the sequence `cases` with each of `seeds` on `ck`; `level` is the real captures' median
+/// jerk ([`joins::Real`]), for the joins' Area Under Jerk.
 pub fn run(
     ck: &Checkpoint,
     cases: &[Sequence],
     seeds: &[u64],
+    level: f64,
     embed: &mut Embed,
 ) -> Result<Vec<SequenceOutcome>> {
     let registry = species::builtin()?;
@@ -279,12 +284,20 @@ pub fn run(
                 .map(|s| format!("{} {}", s.step, s.source.label()))
                 .collect::<Vec<_>>()
                 .join(" + ");
+            let j = joins::jerk(&g.skeleton, &g.clip);
+            let joins = g
+                .segments
+                .iter()
+                .skip(1)
+                .map(|s| joins::around(&g.skeleton, &g.clip, &j, s.start_frame, level))
+                .collect::<Result<Vec<_>>>()?;
             out.push(SequenceOutcome {
                 case: *c,
                 seed,
                 pass: parts.iter().all(|p| p.0),
                 parts,
                 steps,
+                joins,
             });
         }
     }
@@ -358,8 +371,9 @@ pub fn variety(ck: &Checkpoint, cases: &[Case], embed: &mut Embed) -> Result<Vec
     Ok(out)
 }
 
-/// The Markdown of the sequence outcomes (tuned and held-out apart) and the variety rows.
-pub fn markdown(sequences: &[SequenceOutcome], variety: &[Variety]) -> String {
+/// The Markdown of the sequence outcomes (tuned and held-out apart), their joins against the
+/// `real` captures, and the variety rows.
+pub fn markdown(sequences: &[SequenceOutcome], real: &Real, variety: &[Variety]) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let _ = writeln!(s, "## Sequences and changes of posture\n");
@@ -370,6 +384,41 @@ pub fn markdown(sequences: &[SequenceOutcome], variety: &[Variety]) -> String {
             .collect();
         let pass = of.iter().filter(|o| o.pass).count();
         let _ = writeln!(s, "- {title}: **{pass} of {} pass**", of.len());
+    }
+    let _ = writeln!(
+        s,
+        "\n### Joins\n\n±{} s around each join, against {} windows of the real dog captures at {FPS} fps \
+         (body heights; real median per-frame jerk {:.1} h/s³).\n\n\
+         | cases | joins | Peak Jerk within real p95 ({:.0} h/s³) | mean | Area Under Jerk within real p95 ({:.1} h/s²) | mean | skate within real p95 ({:.3} h/s) | mean |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|",
+        joins::WINDOW,
+        real.windows,
+        real.median_jerk,
+        real.p95.peak_jerk,
+        real.p95.area_under_jerk,
+        real.p95.skate
+    );
+    for (held, title) in [(false, "tuned on"), (true, "held out")] {
+        let joins: Vec<&Transition> = sequences
+            .iter()
+            .filter(|o| o.case.held_out == held)
+            .flat_map(|o| &o.joins)
+            .collect();
+        let within = |k: usize| joins.iter().filter(|t| t.within(real)[k]).count();
+        let mean = |f: fn(&Transition) -> f64| {
+            joins.iter().map(|t| f(t)).sum::<f64>() / joins.len().max(1) as f64
+        };
+        let _ = writeln!(
+            s,
+            "| {title} | {} | {} | {:.0} | {} | {:.1} | {} | {:.3} |",
+            joins.len(),
+            within(0),
+            mean(|t| t.peak_jerk),
+            within(1),
+            mean(|t| t.area_under_jerk),
+            within(2),
+            mean(|t| t.skate)
+        );
     }
     let _ = writeln!(
         s,
