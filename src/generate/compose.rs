@@ -29,6 +29,14 @@ use super::postures::{self, Span};
 use super::{embedding, finish, join, post, segment, species_skeleton};
 use super::{Embeddings, Generated, Request, Source, Texts};
 
+/// Longest take of one action, seconds: a longer action is played as several takes (different
+/// seeds: other windows, mirrored, paced) joined like segments, so a long clip never loops one
+/// window.
+pub const TAKE_SECONDS: f64 = 8.0;
+
+/// Clips longer than this, seconds, are composed even for a single action (as takes).
+pub const LONG_SECONDS: f64 = 12.0;
+
 /// Longest time a change of posture implied by the next action takes, seconds (or half its
 /// segment, when shorter).
 pub const IMPLIED_CHANGE: f64 = 2.0;
@@ -101,6 +109,8 @@ struct Planned {
     segment: usize,
     step: Step,
     frames: usize,
+    /// Which take of its segment's action it is (long actions are played as several).
+    take: usize,
 }
 
 /// The steps of `intents` (one per segment) over `frames` output frames per segment at `fps`.
@@ -108,13 +118,23 @@ fn plan(intents: &[Intent], frames: &[usize], fps: f64) -> Vec<Planned> {
     let mut posture = intents.first().map_or(Posture::Standing, |i| i.first());
     let mut out = Vec::new();
     for (i, (&it, &n)) in intents.iter().zip(frames).enumerate() {
-        let mut push = |step, frames| {
-            if frames > 0 {
-                out.push(Planned {
-                    segment: i,
-                    step,
-                    frames,
-                })
+        let take = (TAKE_SECONDS * fps).round().max(1.0) as usize;
+        let mut push = |step, frames: usize| {
+            // A long action is several takes, each its own motion, joined like segments.
+            let takes = match step {
+                Step::Action(_) => frames.div_ceil(take).max(1),
+                _ => 1,
+            };
+            for t in 0..takes {
+                let n = frames * (t + 1) / takes - frames * t / takes;
+                if n > 0 {
+                    out.push(Planned {
+                        segment: i,
+                        step,
+                        frames: n,
+                        take: t,
+                    })
+                }
             }
         };
         let end = it.end(posture);
@@ -179,7 +199,7 @@ pub fn generate(
         // short segment cut from a longer window can miss its action, and a second take from
         // another window missed it where the first did not.
         let same = |q: &Planned| match (q.step, p.step) {
-            (Step::Action(_), Step::Action(_)) => true,
+            (Step::Action(_), Step::Action(_)) => q.take == p.take,
             (a, b) => a == b,
         };
         let first = steps[..k]

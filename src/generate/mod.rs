@@ -161,20 +161,30 @@ pub fn texts(prompt_text: &str, species: &Species, registry: &[Species]) -> Text
 }
 
 /// Generates `req` from its prompt's `texts` ([`texts`]), each embedded in `embeddings`: a
-/// composed prompt segment by segment ([`compose`]), else as one action ([`generate`]).
+/// composed prompt segment by segment ([`compose`]), and so a single action longer than
+/// [`compose::LONG_SECONDS`] (as takes); else as one action ([`generate`]). A user's human
+/// motion file drives one action whatever the prompt.
 pub fn generate_texts(
     ck: &Checkpoint,
     req: &Request,
     texts: &Texts,
     embeddings: &Embeddings,
 ) -> Result<Generated> {
-    match (&req.motion, texts.segments.is_empty()) {
-        (Motion::Clip(..), _) | (_, true) => {
-            let a = embedding(embeddings, &texts.animal)?;
-            generate(ck, req, a, embedding(embeddings, &texts.human)?)
-        }
-        _ => fused::inference(|| compose::generate(ck, req, texts, embeddings)),
+    let single = texts.segments.is_empty();
+    if matches!(req.motion, Motion::Clip(..)) || (single && req.seconds <= compose::LONG_SECONDS) {
+        let a = embedding(embeddings, &texts.animal)?;
+        return generate(ck, req, a, embedding(embeddings, &texts.human)?);
     }
+    // A long single action is one segment, played as takes.
+    let one = Texts {
+        segments: vec![Texts {
+            segments: Vec::new(),
+            ..texts.clone()
+        }],
+        ..texts.clone()
+    };
+    let texts = if single { &one } else { texts };
+    fused::inference(|| compose::generate(ck, req, texts, embeddings))
 }
 
 /// A generated clip on a species' skeleton.

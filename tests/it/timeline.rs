@@ -151,3 +151,33 @@ fn an_explicit_timeline_keeps_its_times_and_a_bad_one_names_its_line() {
         "{said}"
     );
 }
+
+#[test]
+fn a_long_clip_is_takes_of_the_action_that_never_repeat() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let out = dir.path().join("long");
+    let args = ["--species", "dog", "--formats", "bvh", "--seconds", "90"];
+    let file = generate_bvh(&[&["a dog walks forward"], &args[..]].concat(), &out);
+    assert_eq!(file.clip.frames(), 2700);
+    let t = &manifest(&out).tasks[0];
+    assert!(t.segments.len() >= 90 / 8, "{} takes", t.segments.len());
+    assert!(t.segments.iter().all(|p| p.step == "action"));
+    // No two takes play the same source the same way.
+    let plays: Vec<String> = t
+        .segments
+        .iter()
+        .map(|p| serde_json::to_string(&p.source).unwrap())
+        .collect();
+    for (i, a) in plays.iter().enumerate() {
+        assert!(!plays[..i].contains(a), "take {i} repeats: {a}");
+    }
+    // It keeps walking: every take's span travels.
+    let root = file.clip.root_translation();
+    for p in &t.segments {
+        let (a, b) = (p.start_frame, p.start_frame + p.frames - 1);
+        assert!((root[b] - root[a]).with_y(0.0).length() > 1.0, "{p:?}");
+    }
+}
