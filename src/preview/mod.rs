@@ -108,9 +108,17 @@ pub fn sheet(skeleton: &Skeleton, clip: &Clip, opts: &SheetOptions) -> Result<Ca
     let above = scene.frame(View::Top, cw, top_h);
     let (side_back, above_back) = (scene.backdrop(&side), scene.backdrop(&above));
     let seconds = |f: usize| f as f64 / clip.fps();
+    let follows = scene.follows();
     for (k, &f) in frames.iter().enumerate() {
         let (x, y) = ((k % columns) * cw, top + (k / columns) * ch);
-        let mut cell = side_back.clone();
+        // A travelling animal: the side view's camera follows it.
+        let (side, mut cell) = match follows {
+            true => {
+                let at = scene.follow(cw, side_h, f);
+                (at, scene.backdrop(&at))
+            }
+            false => (side, side_back.clone()),
+        };
         scene.draw_pose(&mut cell, &side, f, opts.style);
         sheet.blit(&cell, x, y);
         let mut cell = above_back.clone();
@@ -146,12 +154,19 @@ pub fn animation(skeleton: &Skeleton, clip: &Clip, opts: &AnimationOptions) -> R
     let above = scene.frame(View::Top, w - half, view_h);
     let (side_back, above_back) = (scene.backdrop(&side), scene.backdrop(&above));
     let count = ((clip.duration() * opts.fps).round() as usize).max(1);
+    let follows = scene.follows();
     let mut out = Vec::with_capacity(count);
     for k in 0..count {
         let f = ((k as f64 / opts.fps) * clip.fps()).round() as usize;
         let f = f.min(clip.frames() - 1);
         let mut picture = Canvas::new(w, h, BACKGROUND);
-        let mut cell = side_back.clone();
+        let (side, mut cell) = match follows {
+            true => {
+                let at = scene.follow(half, view_h, f);
+                (at, scene.backdrop(&at))
+            }
+            false => (side, side_back.clone()),
+        };
         scene.draw_pose(&mut cell, &side, f, opts.style);
         picture.blit(&cell, 0, 0);
         let mut cell = above_back.clone();

@@ -31,6 +31,9 @@ pub const TRAIL: Rgb = [180, 180, 200];
 /// Caption text.
 pub const INK: Rgb = [30, 30, 30];
 
+/// How many body lengths of travel make the side view follow the animal.
+pub const FOLLOW: f64 = 3.0;
+
 /// Shading levels of the proxy body (a small fixed palette keeps GIFs exact).
 const SHADES: usize = 12;
 
@@ -178,6 +181,57 @@ impl Scene {
             scale,
             centre: [(lo[0] + hi[0]) * 0.5, (lo[1] + hi[1]) * 0.5],
             size: [w as f64, h as f64],
+        }
+    }
+
+    /// Whether the side view follows the animal: its travel along the view is more than
+    /// [`FOLLOW`] times the body's own length, so a framing of the whole path would draw it a
+    /// few pixels tall.
+    pub fn follows(&self) -> bool {
+        let (whole, body) = self.extents();
+        whole > FOLLOW * body
+    }
+
+    /// (the whole clip's extent along the side view, the body's largest extent in one frame),
+    /// metres.
+    fn extents(&self) -> (f64, f64) {
+        let (mut lo, mut hi, mut body) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
+        for f in 0..self.frames() {
+            let (mut a, mut b) = (f64::INFINITY, f64::NEG_INFINITY);
+            for j in 0..self.joints {
+                for p in [self.at(f, j), self.tip(f, j)] {
+                    let x = self.project(View::Side, p)[0];
+                    (a, b) = (a.min(x), b.max(x));
+                }
+            }
+            (lo, hi, body) = (lo.min(a), hi.max(b), body.max(b - a));
+        }
+        (hi - lo, body)
+    }
+
+    /// The side view's framing at `frame` when it follows the animal ([`Scene::follows`]): the
+    /// scale that fits the body's largest extent and the clip's height, centred on the root's
+    /// place at that frame.
+    pub fn follow(&self, w: usize, h: usize, frame: usize) -> Framing {
+        let whole = self.frame(View::Side, w, h);
+        let (_, body) = self.extents();
+        let (mut lo, mut hi) = (0.0_f64, f64::NEG_INFINITY);
+        for p in self
+            .tips
+            .iter()
+            .chain(self.world.iter().map(|t| &t.translation))
+        {
+            (lo, hi) = (lo.min(p.y), hi.max(p.y));
+        }
+        let margin = 0.08;
+        let across = 2.0 * body;
+        let scale = ((w as f64) * (1.0 - 2.0 * margin) / across.max(0.2))
+            .min((h as f64) * (1.0 - 2.0 * margin) / (hi - lo).max(0.2));
+        let root = self.project(View::Side, self.at(frame.min(self.frames() - 1), 0));
+        Framing {
+            scale,
+            centre: [root[0], (lo + hi) * 0.5],
+            ..whole
         }
     }
 

@@ -77,10 +77,18 @@ fn a_contact_sheet_shows_the_walker_moving_and_repeats_exactly() {
         n_first > 150 && n_last > 150,
         "{n_first} / {n_last} body pixels"
     );
-    // The walker travels: the body sits further along in the last cell than in the first.
+    // The walker travels several body lengths, so the side view's camera follows it
+    // (issue 37): the body keeps its place in the cell.
+    assert!(
+        (last.0 as i64 - 3 * 160 - first.0 as i64).abs() <= 12,
+        "first cell {first:?}, last {last:?}"
+    );
+    // The view from above keeps the whole path: there the body is further along.
+    let above = |k: usize| ink(&rgb, w, (k * 160 + 2, top + 98, (k + 1) * 160, top + 225)).0;
+    let (first, last) = (above(0), above(3));
     assert!(
         last.0 as i64 - 3 * 160 > first.0 as i64 + 5,
-        "first cell {first:?}, last {last:?}"
+        "from above: first cell {first:?}, last {last:?}"
     );
     let bytes = std::fs::read(&png_path).unwrap();
     let again = omg(&args);
