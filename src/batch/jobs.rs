@@ -21,6 +21,21 @@
 //! seeds = [1, 2]                # any default can be overridden here, e.g. seconds = 4
 //! ```
 //!
+//! A job may give a timeline as a table instead of (or besides) prompts: each segment a text with
+//! `seconds` (its duration) or `start` and `end` (seconds), in order, as `omg generate`'s
+//! `text # start # end; …` form reads them (see `crate::text::sequence`):
+//!
+//! ```toml
+//! [[job]]
+//! name = "shot-12"
+//! species = ["dog"]
+//! seconds = 8
+//! timeline = [
+//!     { text = "a dog walks forward", seconds = 3 },
+//!     { text = "sits down", start = 3, end = 8 },
+//! ]
+//! ```
+//!
 //! A job may also set `human_motion = "capture.bvh"` (a human motion file driving every task of
 //! the job, relative to this file) or `text_only = true` (no human motion: the text-only rollout),
 //! and `rig = "character.glb"` (with `rig_map = "map.toml"` when its joints need naming): the
@@ -67,7 +82,8 @@ struct Settings {
 #[serde(deny_unknown_fields)]
 struct JobToml {
     name: Spanned<String>,
-    prompts: Spanned<Vec<Spanned<String>>>,
+    prompts: Option<Spanned<Vec<Spanned<String>>>>,
+    timeline: Option<Spanned<Vec<Spanned<SegmentToml>>>>,
     species: Spanned<Vec<Spanned<String>>>,
     fps: Option<Spanned<f64>>,
     seconds: Option<Spanned<f64>>,
@@ -81,6 +97,16 @@ struct JobToml {
     text_only: Option<Spanned<bool>>,
     rig: Option<Spanned<String>>,
     rig_map: Option<Spanned<String>>,
+}
+
+/// One segment of a job's `timeline`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SegmentToml {
+    text: Spanned<String>,
+    seconds: Option<Spanned<f64>>,
+    start: Option<Spanned<f64>>,
+    end: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -247,19 +273,28 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
                 Origin::Flag => Error::Argument(m),
             },
         )?);
-        if j.prompts.get_ref().is_empty() {
+        let species = job_species(j, registry, &at)?;
+        // Each prompt with where it was written (a timeline table reads as one more prompt).
+        let mut prompts = job_prompts(j, &at)?;
+        if let Some(t) = &j.timeline {
+            prompts.push((timeline_prompt(t, &at)?, t.span().start));
+        }
+        if prompts.is_empty() {
+            let where_ = j
+                .prompts
+                .as_ref()
+                .map_or(job.span().start, |p| p.span().start);
             return Err(at(
-                j.prompts.span().start,
-                format!("job '{name}' has no prompts"),
+                where_,
+                format!("job '{name}' has no prompts (give prompts or a timeline)"),
             ));
         }
-        let species = job_species(j, registry, &at)?;
-        let prompts = job_prompts(j, &at)?;
-        for (p, given) in prompts.iter().zip(j.prompts.get_ref()) {
+        for (p, offset) in &prompts {
             if let Some(bad) = crate::generate::compose::check(p, registry, settings.seconds) {
-                return Err(at(given.span().start, bad));
+                return Err(at(*offset, bad));
             }
         }
+        let (prompts, offsets): (Vec<String>, Vec<usize>) = prompts.into_iter().unzip();
         let count = prompts.len() * species.len() * settings.seeds.len();
         if tasks.len() + count > max_tasks() {
             return Err(at(
@@ -272,8 +307,7 @@ pub fn parse(text: &str, path: &Path, registry: &[Species], overrides: &Layer) -
                 ),
             ));
         }
-        let slugs =
-            slug::slugs(&prompts).map_err(|(i, m)| at(j.prompts.get_ref()[i].span().start, m))?;
+        let slugs = slug::slugs(&prompts).map_err(|(i, m)| at(offsets[i], m))?;
         for (prompt, slug) in prompts.iter().zip(&slugs) {
             for s in &species {
                 for &seed in &settings.seeds {
@@ -338,15 +372,68 @@ fn job_species(
     Ok(species)
 }
 
-/// A job's prompts, each checked ([`crate::text::prompt::check`]).
-fn job_prompts(j: &JobToml, at: &dyn Fn(usize, String) -> Error) -> Result<Vec<String>> {
+/// A job's prompts, each checked ([`crate::text::prompt::check`]), with their offsets.
+fn job_prompts(j: &JobToml, at: &dyn Fn(usize, String) -> Error) -> Result<Vec<(String, usize)>> {
     let mut prompts = Vec::new();
-    for p in j.prompts.get_ref() {
+    for p in j.prompts.iter().flat_map(|p| p.get_ref()) {
         let prompt = p.get_ref();
         if let Some(bad) = crate::text::prompt::check(prompt) {
             return Err(at(p.span().start, bad));
         }
-        prompts.push(prompt.clone());
+        prompts.push((prompt.clone(), p.span().start));
     }
     Ok(prompts)
+}
+
+/// A job's `timeline` table as the prompt that says it (`text # start # end; …` or
+/// `text # seconds; …`), each segment checked where it is written.
+fn timeline_prompt(
+    t: &Spanned<Vec<Spanned<SegmentToml>>>,
+    at: &dyn Fn(usize, String) -> Error,
+) -> Result<String> {
+    if t.get_ref().is_empty() {
+        return Err(at(t.span().start, "the timeline has no segments".into()));
+    }
+    let mut parts = Vec::new();
+    for seg in t.get_ref() {
+        let s = seg.get_ref();
+        let text = s.text.get_ref();
+        if let Some(bad) = crate::text::prompt::check(text) {
+            return Err(at(s.text.span().start, bad));
+        }
+        if text.contains(['#', ';']) {
+            return Err(at(
+                s.text.span().start,
+                format!(
+                    "segment text {text:?} holds '#' or ';', which separate a timeline's \
+                     segments and times (give the times as seconds, or start and end)"
+                ),
+            ));
+        }
+        let time = |v: &Spanned<f64>| -> Result<String> {
+            let x = *v.get_ref();
+            match x.is_finite() && x >= 0.0 {
+                true => Ok(x.to_string()),
+                false => Err(at(
+                    v.span().start,
+                    format!("time {x} is not a number of seconds ≥ 0"),
+                )),
+            }
+        };
+        let part = match (&s.seconds, &s.start, &s.end) {
+            (Some(d), None, None) => format!("{text} # {}", time(d)?),
+            (None, Some(a), Some(b)) => format!("{text} # {} # {}", time(a)?, time(b)?),
+            _ => {
+                return Err(at(
+                    seg.span().start,
+                    format!(
+                        "segment {text:?} needs either seconds (its duration) or start and end \
+                         (seconds), not both and not one of start or end alone"
+                    ),
+                ))
+            }
+        };
+        parts.push(part);
+    }
+    Ok(parts.join("; "))
 }

@@ -16,6 +16,7 @@
 //! - [`limbs`]: the source's raised hand or foot put on the matching paw.
 //! - [`head`]: the source's bow put on the animal's neck.
 //! - [`floor`]: tails and heads kept above the floor.
+//! - [`shape`]: a path bent to the shape the prompt names ("in a circle").
 //! - [`compose`]: prompts of several segments (sequences, timelines, changes of posture), each
 //!   segment generated on its own and joined ([`join`]); changes of posture played from the
 //!   captures that make them ([`postures`]).
@@ -33,6 +34,7 @@ pub mod post;
 pub mod postures;
 pub mod retrieval;
 pub mod root;
+pub mod shape;
 mod source;
 pub mod steps;
 
@@ -51,6 +53,7 @@ use crate::motion::{mirror, Clip, Skeleton};
 use crate::species::{shoulder_height, Species};
 use crate::text::cues::{cues, Action};
 use crate::text::prompt;
+use crate::text::shape as text_shape;
 
 use crate::motion::skeleton::PRIMAL_SLOTS;
 use checkpoint::Checkpoint;
@@ -59,7 +62,7 @@ use retrieval::Query;
 /// Revision of what generation does, part of every batch task's resume key: raise it with any
 /// change that alters generated motion, so that `omg batch` regenerates what it wrote before
 /// instead of keeping it (the crate version stays 0.1.0 across such changes).
-pub const REVISION: u32 = 2;
+pub const REVISION: u32 = 3;
 
 /// Shortest allowed clip, seconds.
 pub const MIN_SECONDS: f64 = 0.1;
@@ -306,6 +309,11 @@ fn segment(
     let max = ck.config.model.max_frames / POOL * POOL;
     let want = need.min(max);
     let dev = ck.net.device();
+    // A path shape ("in a circle") bends the path at the end; the rest of the text ranks.
+    let shaped = text_shape::shape(&req.prompt);
+    let cue_text = shaped
+        .as_ref()
+        .map_or(req.prompt.clone(), |(_, rest)| rest.clone());
     let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), dev).map_err(ce)?;
     let text_only = |reason: String| -> Result<Sourced> {
         let z = latent::rollout(ck, &text, want.div_ceil(POOL), req.seed)?;
@@ -319,7 +327,7 @@ fn segment(
     let sourced = match &req.motion {
         Motion::TextOnly => text_only("text-only requested".into())?,
         Motion::Library => {
-            let query = Query::new(human_text, &req.prompt);
+            let query = Query::new(human_text, &cue_text);
             match libraries(ck, &query, want, req.seed) {
                 Ok((which, c)) => from_library(ck, &text, which, c, want)?,
                 Err(best) => text_only(match best {
@@ -362,6 +370,11 @@ fn segment(
     }
     let (clip, repeats) = post::fit_length(skeleton, &clip, need)?;
     let clip = post::resample_exact(&clip, req.fps, out_frames)?;
+    let clip = match shaped {
+        // A shape that names no side turns the way the seed says.
+        Some((s, _)) => shape::bend(skeleton, &clip, s, req.seed % 2 == 0)?,
+        None => clip,
+    };
     Ok(Piece {
         clip,
         source,

@@ -7,4 +7,5 @@ pub mod encoder;
 pub mod posture;
 pub mod prompt;
 pub mod sequence;
+pub mod shape;
 pub mod words;

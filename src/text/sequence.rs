@@ -23,6 +23,7 @@ use crate::species::Species;
 use super::cues::cues;
 use super::posture::{intent, Intent};
 use super::prompt;
+use super::words::{find_words, squeeze};
 
 /// Most segments one prompt may hold.
 pub const MAX_SEGMENTS: usize = 64;
@@ -407,20 +408,6 @@ fn expand(clause: &str) -> Vec<String> {
         return vec![once.clone(), once];
     }
     vec![clause.to_string()]
-}
-
-/// Byte offset of `words` in `lower` as whole words.
-fn find_words(lower: &str, words: &str) -> Option<usize> {
-    lower.match_indices(words).map(|(i, _)| i).find(|&i| {
-        let before = lower[..i].chars().next_back();
-        let after = lower[i + words.len()..].chars().next();
-        !before.is_some_and(char::is_alphanumeric) && !after.is_some_and(char::is_alphanumeric)
-    })
-}
-
-/// `text` with runs of spaces made one and the ends trimmed.
-fn squeeze(text: &str) -> String {
-    text.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 /// Determiners and pronouns a clause with its own subject starts with.

@@ -108,3 +108,17 @@ pub const ANIMAL_ONLY: [(&str, &str); 7] = [
     ("forelegs", "arms"),
     ("foreleg", "arm"),
 ];
+
+/// Byte offset of the first `words` in `lower` that starts and ends at word boundaries.
+pub fn find_words(lower: &str, words: &str) -> Option<usize> {
+    lower.match_indices(words).map(|(i, _)| i).find(|&i| {
+        let before = lower[..i].chars().next_back();
+        let after = lower[i + words.len()..].chars().next();
+        !before.is_some_and(char::is_alphanumeric) && !after.is_some_and(char::is_alphanumeric)
+    })
+}
+
+/// `text` with runs of spaces made one and the ends trimmed.
+pub fn squeeze(text: &str) -> String {
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
+}

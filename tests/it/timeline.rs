@@ -181,3 +181,115 @@ fn a_long_clip_is_takes_of_the_action_that_never_repeat() {
         assert!((root[b] - root[a]).with_y(0.0).length() > 1.0, "{p:?}");
     }
 }
+
+#[test]
+fn a_job_file_timeline_table_keeps_its_times_and_a_bad_segment_names_its_line() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let jobs = dir.path().join("jobs.toml");
+    std::fs::write(
+        &jobs,
+        "[defaults]\nseconds = 5\nformats = [\"bvh\"]\n\n[[job]]\nname = \"shot\"\n\
+         species = [\"dog\"]\ntimeline = [\n  { text = \"a dog walks forward\", seconds = 2 },\n  \
+         { text = \"sits down\", start = 2, end = 5 },\n]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("b");
+    let r = omg(&[
+        "batch",
+        jobs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", text(&r));
+    let t = &manifest(&out).tasks[0];
+    let parts: Vec<(&str, usize, &str)> = t
+        .segments
+        .iter()
+        .map(|p| (p.text.as_str(), p.start_frame, p.step.as_str()))
+        .collect();
+    assert_eq!(
+        parts,
+        [
+            ("a dog walks forward", 0, "action"),
+            ("a dog sits down", 60, "change")
+        ]
+    );
+    // A segment with a start and no end is refused at its line, and nothing is written.
+    std::fs::write(
+        &jobs,
+        "[[job]]\nname = \"shot\"\nspecies = [\"dog\"]\ntimeline = [\n  \
+         { text = \"a dog walks\", seconds = 2 },\n  { text = \"sits down\", start = 2 },\n]\n",
+    )
+    .unwrap();
+    let bad = dir.path().join("bad");
+    let r = omg(&[
+        "batch",
+        jobs.to_str().unwrap(),
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!r.status.success());
+    let said = text(&r);
+    assert!(
+        said.contains("jobs.toml:6") && said.contains("start and end"),
+        "{said}"
+    );
+    assert!(!bad.join("manifest.json").exists());
+}
+
+/// Degrees the root's direction of travel turns over half-second steps of `file` (left
+/// positive), and its end's distance from its start ÷ its farthest reach.
+fn path_turn(file: &BvhFile) -> (f64, f64) {
+    let root = file.clip.root_translation();
+    let step = (file.clip.fps() / 2.0).round() as usize;
+    let flat = |v: glam::DVec3| v.with_y(0.0);
+    let mut turn = 0.0;
+    let dirs: Vec<glam::DVec3> = root
+        .windows(step + 1)
+        .step_by(step)
+        .map(|w| flat(w[step] - w[0]))
+        .collect();
+    for w in dirs.windows(2) {
+        turn += w[0].cross(w[1]).y.atan2(w[0].dot(w[1]));
+    }
+    let reach = root
+        .iter()
+        .map(|p| flat(*p - root[0]).length())
+        .fold(0.0, f64::max);
+    let back = flat(root[root.len() - 1] - root[0]).length();
+    (turn.to_degrees(), back / reach)
+}
+
+#[test]
+fn in_a_circle_runs_round_and_comes_back_to_the_same_side_each_seed_says() {
+    if !have_text_model() {
+        return;
+    }
+    let dir = scratch();
+    let mut sides = Vec::new();
+    for (species, prompt, seed) in [
+        ("dog", "a dog runs in a circle", "0"),
+        ("dog", "a dog runs in a circle", "1"),
+        ("horse", "a horse trots in a circle to the left", "1"),
+    ] {
+        let out = dir.path().join(species).join(seed);
+        let args = ["--species", species, "--formats", "bvh", "--seed", seed];
+        let file = generate_bvh(&[&[prompt], &args[..]].concat(), &out);
+        let (turn, back) = path_turn(&file);
+        assert!(
+            turn.abs() > 270.0,
+            "{prompt} seed {seed}: turned {turn:.0}°"
+        );
+        assert!(
+            back < 0.4,
+            "{prompt} seed {seed}: ends {back:.2} of its reach away"
+        );
+        sides.push(turn > 0.0);
+    }
+    // Unsided circles go both ways over seeds; "to the left" goes left.
+    assert_ne!(sides[0], sides[1]);
+    assert!(sides[2]);
+}

@@ -62,6 +62,10 @@ pub enum Expect {
     LieDownFromStanding,
     /// Starts low (hips at most 60 % of standing height) and ends standing (at least 85 %).
     StandUp,
+    /// Travels (at least 0.3 standing heights per second) along a path whose direction turns
+    /// through at least 270° to one side and that ends within 40 % of its widest reach from
+    /// where it started (three quarters of a circle end 71 % of it away).
+    Circle,
 }
 
 /// Hips over the first tenth (÷ standing height) at or above which a clip starts standing.
@@ -94,6 +98,7 @@ impl Expect {
             Expect::SitDown => "sit down".into(),
             Expect::LieDownFromStanding => "lie down from standing".into(),
             Expect::StandUp => "stand up".into(),
+            Expect::Circle => "circle".into(),
         }
     }
 }
@@ -119,6 +124,12 @@ pub struct Measures {
     pub leftward: f64,
     /// Mean horizontal root speed over half-second spans, m/s.
     pub speed: f64,
+    /// Turn of the root's direction of travel (quarter-second steps, unwrapped), degrees (left
+    /// positive).
+    pub path_turn_deg: f64,
+    /// Distance from the root's start to its end ÷ its farthest distance from the start (0
+    /// when it never moves).
+    pub closure: f64,
     /// The same, standing heights per second.
     pub speed_h: f64,
     /// Highest root rise above its median, ÷ standing height.
@@ -235,6 +246,30 @@ pub fn measure(skeleton: &Skeleton, clip: &Clip) -> Measures {
         speeds.push(DVec3::new(v.x, 0.0, v.z).length() * fps / span as f64);
         i += span;
     }
+    // The direction of travel of quarter-second steps that move, turned step to step.
+    let mut path_turn = 0.0;
+    let mut last: Option<DVec3> = None;
+    let quarter = (span / 2).max(1);
+    for w in root.windows(quarter + 1).step_by(quarter) {
+        let v = w[quarter] - w[0];
+        let v = DVec3::new(v.x, 0.0, v.z);
+        if v.length() * fps / (quarter as f64) < 0.05 * h {
+            continue;
+        }
+        if let Some(u) = last {
+            // Left positive: +Z forward turning towards +X.
+            path_turn += u.cross(v).y.atan2(u.dot(v));
+        }
+        last = Some(v);
+    }
+    let reach = root
+        .iter()
+        .map(|p| DVec3::new(p.x - root[0].x, 0.0, p.z - root[0].z).length())
+        .fold(0.0, f64::max);
+    let closure = match reach > 1e-6 {
+        true => DVec3::new(d.x, 0.0, d.z).length() / reach,
+        false => 0.0,
+    };
     let speed = if speeds.is_empty() {
         0.0
     } else {
@@ -255,6 +290,8 @@ pub fn measure(skeleton: &Skeleton, clip: &Clip) -> Measures {
         forward: d.dot(fwd) / h,
         leftward: d.dot(left) / h,
         speed,
+        path_turn_deg: path_turn.to_degrees(),
+        closure,
         speed_h: speed / h,
         rise: sorted[n - 1] - median,
         airborne: lift
@@ -386,6 +423,14 @@ pub fn judge(expect: Expect, m: &Measures, walk_speed: Option<f64>) -> (bool, St
                 m.hips_start, m.hips_end
             ),
         ),
+        Expect::Circle => (
+            m.speed_h >= 0.3 && m.path_turn_deg.abs() >= 270.0 && m.closure <= 0.4,
+            format!(
+                "speed {:.2} h/s (≥ 0.30), path turns {:+.0}° (≥ 270° either way), ends {:.2} \
+                 of its reach from the start (≤ 0.40)",
+                m.speed_h, m.path_turn_deg, m.closure
+            ),
+        ),
     }
 }
 
@@ -466,6 +511,25 @@ mod tests {
         assert!(passes(Expect::LieDown, &down));
         assert!(passes(Expect::LowerHead, &down));
         assert!(!passes(Expect::Sit, &down), "the head went down too");
+    }
+
+    #[test]
+    fn a_circle_turns_and_closes_and_a_straight_walk_or_a_spin_is_none() {
+        // 4 s round a circle of radius 0.6 m to the right (clockwise seen from above).
+        let w = std::f64::consts::TAU / 4.0;
+        let round = |t: f64| DVec3::new(0.6 * ((w * t).cos() - 1.0), 0.0, 0.6 * (w * t).sin());
+        let circle = dog_clip(round, |t| -w * t, |_| 1.0);
+        let m = measure(&circle.0, &circle.1);
+        assert!(m.path_turn_deg < -270.0, "{m:?}");
+        assert!(passes(Expect::Circle, &circle));
+        let forward = dog_clip(|t| DVec3::new(0.0, 0.0, 0.8 * t), |_| 0.0, |_| 1.0);
+        assert!(!passes(Expect::Circle, &forward));
+        // Turning on the spot is no circle: the root does not travel.
+        let spin = dog_clip(|_| DVec3::ZERO, |t| w * t, |_| 1.0);
+        assert!(!passes(Expect::Circle, &spin));
+        // Half a circle turns too little and ends across it.
+        let half = dog_clip(|t| round(t / 2.0), |t| -w * t / 2.0, |_| 1.0);
+        assert!(!passes(Expect::Circle, &half));
     }
 
     #[test]

@@ -137,6 +137,34 @@ fn generated(
     clean_feet: bool,
     embed: &mut Embed,
 ) -> Result<(Measures, String)> {
+    let g = generate_as_omg(
+        ck,
+        registry,
+        (species, prompt, seed),
+        (SECONDS, clean_feet),
+        embed,
+    )?;
+    let source = match g.segments.len() {
+        0 => g.source.label(),
+        _ => g
+            .segments
+            .iter()
+            .map(|p| p.source.label())
+            .collect::<Vec<_>>()
+            .join(" + "),
+    };
+    Ok((measure(&g.skeleton, &g.clip), source))
+}
+
+/// `prompt` on `species` with `seed`, `seconds` long at [`FPS`], generated as `omg generate`
+/// does (with its foot-skate cleanup when `clean_feet`).
+pub(crate) fn generate_as_omg(
+    ck: &Checkpoint,
+    registry: &[Species],
+    (species, prompt, seed): (&Species, &str, u64),
+    (seconds, clean_feet): (f64, bool),
+    embed: &mut Embed,
+) -> Result<generate::Generated> {
     let texts = generate::texts(prompt, species, registry);
     let all = texts.all();
     let embeddings = all
@@ -148,23 +176,13 @@ fn generated(
         prompt: prompt.to_string(),
         species: species.clone(),
         seed,
-        seconds: SECONDS,
+        seconds,
         fps: FPS,
         in_place: false,
         clean_feet,
         motion: Motion::Library,
     };
-    let g = generate::generate_texts(ck, &req, &texts, &embeddings)?;
-    let source = match g.segments.len() {
-        0 => g.source.label(),
-        _ => g
-            .segments
-            .iter()
-            .map(|p| p.source.label())
-            .collect::<Vec<_>>()
-            .join(" + "),
-    };
-    Ok((measure(&g.skeleton, &g.clip), source))
+    generate::generate_texts(ck, &req, &texts, &embeddings)
 }
 
 /// Runs `cases` with each of `seeds` on `ck` (with `omg generate`'s foot-skate cleanup when

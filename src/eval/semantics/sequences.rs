@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
-use crate::generate::{self, Generated, Motion, Request};
+use crate::generate::Generated;
 use crate::motion::{fk, Clip, Skeleton};
 use crate::species::{self, Species};
 
@@ -61,8 +61,8 @@ const fn part(expect: Expect, from: f64, to: f64) -> Part {
 
 use Expect::*;
 
-/// The sequence cases: ten tuned on, six held out.
-pub const SEQUENCES: [Sequence; 16] = [
+/// The sequence cases: twelve tuned on, ten held out.
+pub const SEQUENCES: [Sequence; 22] = [
     seq(
         "a dog walks forward, then sits down",
         "dog",
@@ -114,6 +114,18 @@ pub const SEQUENCES: [Sequence; 16] = [
         false,
     ),
     seq(
+        "a dog runs in a circle",
+        "dog",
+        &[part(Circle, 0.0, 1.0)],
+        false,
+    ),
+    seq(
+        "a horse trots in a circle, then stands still",
+        "horse",
+        &[part(Circle, 0.0, 0.5), part(StandStill, 0.6, 1.0)],
+        false,
+    ),
+    seq(
         "the goat walks ahead and then lies down",
         "goat",
         &[part(Walk, 0.0, 0.45), part(LieDownFromStanding, 0.0, 1.0)],
@@ -155,6 +167,30 @@ pub const SEQUENCES: [Sequence; 16] = [
         "a tiger lies down; then it stands up",
         "tiger",
         &[part(LieDownFromStanding, 0.0, 0.5), part(StandUp, 0.5, 1.0)],
+        true,
+    ),
+    seq(
+        "a cat walks in a circle",
+        "cat",
+        &[part(Circle, 0.0, 1.0)],
+        true,
+    ),
+    seq(
+        "the wolf trots around in a circle to the left, then sits down",
+        "wolf",
+        &[part(Circle, 0.0, 0.5), part(SitDown, 0.5, 1.0)],
+        true,
+    ),
+    seq(
+        "a deer gallops in circles",
+        "deer",
+        &[part(Circle, 0.0, 0.5), part(Circle, 0.5, 1.0)],
+        true,
+    ),
+    seq(
+        "the pig trots in a circle clockwise, then lies down",
+        "pig",
+        &[part(Circle, 0.0, 0.5), part(LieDownFromStanding, 0.5, 1.0)],
         true,
     ),
 ];
@@ -215,24 +251,30 @@ fn generated(
     seconds: f64,
     embed: &mut Embed,
 ) -> Result<Generated> {
-    let texts = generate::texts(prompt, species, registry);
-    let all = texts.all();
-    let embeddings = all
-        .iter()
-        .map(|t| t.to_string())
-        .zip(embed(&all)?)
-        .collect();
-    let req = Request {
-        prompt: prompt.to_string(),
-        species: species.clone(),
-        seed,
-        seconds,
-        fps: FPS,
-        in_place: false,
-        clean_feet: true,
-        motion: Motion::Library,
-    };
-    generate::generate_texts(ck, &req, &texts, &embeddings)
+    super::generate_as_omg(
+        ck,
+        registry,
+        (species, prompt, seed),
+        (seconds, true),
+        embed,
+    )
+}
+
+/// The speed (m/s) of `species`' walk with `seed` over `seconds`, for [`Expect::Run`]'s check
+/// (`None` when `expect` is not a run).
+fn walk_speed(
+    ck: &Checkpoint,
+    registry: &[Species],
+    (species, seed, seconds): (&Species, u64, f64),
+    expect: bool,
+    embed: &mut Embed,
+) -> Result<Option<f64>> {
+    if !expect {
+        return Ok(None);
+    }
+    let w = format!("a {} walks forward", species.name);
+    let g = generated(ck, registry, species, &w, seed, seconds, embed)?;
+    Ok(Some(measure(&g.skeleton, &g.clip).speed))
 }
 
 /// Frames `from..to` (fractions) of `clip` as a clip of their own.
@@ -265,14 +307,8 @@ pub fn run(
             .map_err(|e| Error::Argument(format!("sequence case {:?}: {e}", c.prompt)))?;
         for &seed in seeds {
             let g = generated(ck, &registry, &sp, c.prompt, seed, SECONDS, embed)?;
-            let walk = match c.parts.iter().any(|p| p.expect == Run) {
-                true => {
-                    let w = format!("a {} walks forward", sp.name);
-                    let g = generated(ck, &registry, &sp, &w, seed, SECONDS, embed)?;
-                    Some(measure(&g.skeleton, &g.clip).speed)
-                }
-                false => None,
-            };
+            let runs = c.parts.iter().any(|p| p.expect == Run);
+            let walk = walk_speed(ck, &registry, (&sp, seed, SECONDS), runs, embed)?;
             let mut parts = Vec::new();
             for p in c.parts {
                 let m = measure(&g.skeleton, &span(&g.clip, p.from, p.to)?);
@@ -339,14 +375,8 @@ pub fn variety(ck: &Checkpoint, cases: &[Case], embed: &mut Embed) -> Result<Vec
         let mut passing = 0;
         for seed in 0..VARIETY_SEEDS {
             let g = generated(ck, &registry, &sp, c.prompt, seed, super::SECONDS, embed)?;
-            let walk = match c.expect == Run {
-                true => {
-                    let w = format!("a {} walks forward", sp.name);
-                    let g = generated(ck, &registry, &sp, &w, seed, super::SECONDS, embed)?;
-                    Some(measure(&g.skeleton, &g.clip).speed)
-                }
-                false => None,
-            };
+            let runs = c.expect == Run;
+            let walk = walk_speed(ck, &registry, (&sp, seed, super::SECONDS), runs, embed)?;
             passing += usize::from(judge(c.expect, &measure(&g.skeleton, &g.clip), walk).0);
             takes.push(relative(&g.skeleton, &g.clip));
         }
