@@ -1,12 +1,12 @@
 """omg for Blender: generate skeletal animal animation from a text prompt with the omg command
 line tool and import it (sidebar > omg), or import the results of an `omg batch`.
 
-This file only registers; see operators.py, panel.py, preferences.py, properties.py (the UI),
+This file only registers; see operators.py, panel.py, preferences.py, properties.py, timeline.py (the UI),
 cli.py (running omg, no bpy) and importer.py (Blender's glTF/USD importers)."""
 
-from . import operators, panel, preferences, properties
+from . import operators, panel, preferences, properties, timeline
 
-_modules = (preferences, properties, operators, panel)
+_modules = (preferences, properties, operators, timeline, panel)
 
 
 def register():

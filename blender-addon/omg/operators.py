@@ -84,6 +84,11 @@ class OMG_OT_generate(Operator):
         s = context.scene.omg
         names = ("prompt", "species", "seed", "seconds", "in_place", "output_dir", "import_format")
         p = {n: getattr(self if self.properties.is_property_set(n) else s, n) for n in names}
+        if s.use_timeline and not self.properties.is_property_set("prompt"):
+            # The panel's timeline is the prompt, and its length the clip's unless one is given.
+            p["prompt"], total = properties.timeline_prompt(s.segments)
+            if not self.properties.is_property_set("seconds"):
+                p["seconds"] = total
         p["fps"] = self.fps if self.properties.is_property_set("fps") and self.fps > 0 else (
             properties.scene_fps(context.scene) if s.use_scene_fps else s.fps)
         p["target"] = self.target if self.properties.is_property_set("target") else s.target
@@ -122,7 +127,10 @@ class OMG_OT_generate(Operator):
         """Starts omg; waits for it (wait=True, background) or continues modally."""
         if running() is not None:
             return self._fail(context, "omg is already running (press Esc in the viewport to cancel it)")
-        p = self._params(context)
+        try:
+            p = self._params(context)
+        except cli.OmgError as e:
+            return self._fail(context, str(e))
         self._fmt = p["import_format"]
         root = properties.output_root(p["output_dir"])
         try:

@@ -6,11 +6,11 @@ import os
 import bpy
 from bpy.types import Panel
 
-from . import operators, properties
+from . import operators, properties, timeline
 
 
 class OMG_PT_generate(Panel):
-    """Prompt, species, seed, length, frame rate, output and the Generate button"""
+    """Prompt or timeline, species, seed, length, frame rate, output and the Generate button"""
     bl_idname = "OMG_PT_generate"
     bl_label = "omg"
     bl_space_type = 'VIEW_3D'
@@ -21,7 +21,11 @@ class OMG_PT_generate(Panel):
         """Draws the settings of `scene.omg`, the Generate button and omg's status."""
         layout = self.layout
         s = context.scene.omg
-        layout.prop(s, "prompt", text="")
+        layout.prop(s, "use_timeline")
+        if s.use_timeline:
+            timeline.draw(layout, s)
+        else:
+            layout.prop(s, "prompt", text="")
         row = layout.row(align=True)
         row.prop(s, "species")
         row.operator(operators.OMG_OT_refresh_species.bl_idname, text="", icon='FILE_REFRESH')
@@ -30,7 +34,8 @@ class OMG_PT_generate(Panel):
 
         col = layout.column(align=True)
         col.prop(s, "seed")
-        col.prop(s, "seconds")
+        if not s.use_timeline:
+            col.prop(s, "seconds")
         row = col.row(align=True)
         row.prop(s, "use_scene_fps")
         if s.use_scene_fps:

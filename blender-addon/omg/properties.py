@@ -1,4 +1,4 @@
-"""The panel's settings, stored per scene (`scene.omg`): prompt, species (listed by
+"""The panel's settings, stored per scene (`scene.omg`): prompt or timeline, species (listed by
 `omg species --json`), seed, length, frame rate, in-place, output folder and import format."""
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import tempfile
 import threading
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
+                       PointerProperty, StringProperty)
 from bpy.types import PropertyGroup
 
 from . import cli, importer, preferences
@@ -131,11 +132,43 @@ def output_root(path: str) -> str:
     return os.path.normpath(bpy.path.abspath(path))
 
 
+class OMG_PG_segment(PropertyGroup):
+    """One segment of a timeline: what the animal does, for how long."""
+
+    text: StringProperty(name="Text", description="What the animal does in this segment, e.g. 'sits down' "
+                         "(a segment without a subject takes the first one's)", default="")
+    seconds: FloatProperty(name="Seconds", description="How long the segment lasts", default=2.0,
+                           min=0.1, max=cli.MAX_SECONDS, soft_max=30.0, precision=1)
+
+
+def timeline_prompt(segments) -> tuple[str, float]:
+    """The prompt omg reads for `segments` (`text # seconds; ...`) and their total length in
+    seconds; raises cli.OmgError naming the segment when one cannot be said that way."""
+    if not segments:
+        raise cli.OmgError("the timeline has no segments (add one, or turn Timeline off)")
+    parts, total = [], 0.0
+    for i, seg in enumerate(segments, 1):
+        text = " ".join(seg.text.split())
+        if not text:
+            raise cli.OmgError(f"timeline segment {i} has no text")
+        if "#" in text or ";" in text:
+            raise cli.OmgError(f"timeline segment {i} '{text}' holds '#' or ';', which separate segments")
+        parts.append(f"{text} # {seg.seconds:g}")
+        total += seg.seconds
+    if total > cli.MAX_SECONDS:
+        raise cli.OmgError(f"the timeline lasts {total:g} s, over omg's {cli.MAX_SECONDS:g} s")
+    return "; ".join(parts), total
+
+
 class OMG_PG_settings(PropertyGroup):
     """What the omg panel generates next."""
 
     prompt: StringProperty(name="Prompt", description="What the animal does, e.g. 'a dog trots forward'",
                            default="a dog walks forward")
+    use_timeline: BoolProperty(name="Timeline", description="Generate the segments below in order, "
+                               "each for its own seconds, instead of the prompt", default=False)
+    segments: CollectionProperty(name="Segments", type=OMG_PG_segment)
+    segment_index: IntProperty(name="Segment", description="The segment selected in the list", default=0)
     species: EnumProperty(name="Species", description="The animal (its skeleton and proportions)",
                           items=species_items)
     seed: IntProperty(name="Seed", description="Random seed: the same seed gives the same motion",
@@ -168,7 +201,7 @@ class OMG_PG_settings(PropertyGroup):
                             default="", subtype='FILE_PATH')
 
 
-classes = (OMG_PG_settings,)
+classes = (OMG_PG_segment, OMG_PG_settings)
 
 
 def register():

@@ -270,6 +270,39 @@ def test_generate_uses_scene_settings(addon, scene, omg_cli, species_info, tmp_p
     assert scene.render.fps == 24 and s.status.startswith("imported")
 
 
+def test_timeline_from_markers_generates_its_segments_in_order(addon, scene, omg_cli, species_info, tmp_path,
+                                                                record):
+    """Markers name the segments; the timeline is edited with add, move and remove; omg.generate
+    sends it as one prompt and the clip lasts the timeline, its manifest listing the segments."""
+    scene.frame_start, scene.frame_end = 1, 150
+    for frame, name in ((61, "sits down"), (1, "a dog walks forward")):
+        scene.timeline_markers.new(name, frame=frame)
+    assert bpy.ops.omg.segments_from_markers() == {'FINISHED'}
+    s = scene.omg
+    assert s.use_timeline and [(g.text, round(g.seconds, 3)) for g in s.segments] == \
+        [("a dog walks forward", 2.0), ("sits down", 3.0)]
+    # Editing: a third segment added after the first, moved last, then removed.
+    assert bpy.ops.omg.segment_add() == {'FINISHED'} and s.segment_index == 1
+    s.segments[1].text = "turns left"
+    assert bpy.ops.omg.segment_move(direction='DOWN') == {'FINISHED'} and s.segment_index == 2
+    assert [g.text for g in s.segments] == ["a dog walks forward", "sits down", "turns left"]
+    assert addon.properties.timeline_prompt(s.segments)[0] == \
+        "a dog walks forward # 2; sits down # 3; turns left # 2"
+    assert bpy.ops.omg.segment_remove() == {'FINISHED'} and len(s.segments) == 2
+    s.species, s.output_dir = "dog", str(tmp_path / "out")
+    _, last, _, dt = generate(addon)
+    arm = armatures(scene)[0]
+    check_clip(scene, arm, species_info["dog"]["joints"], 150, "timeline")
+    task = json.loads(Path(last["manifest"]).read_text())["tasks"][0]
+    assert [(p["text"], p["start_frame"], p["step"]) for p in task["segments"]] == \
+        [("a dog walks forward", 0, "action"), ("a dog sits down", 60, "change")], task["segments"]
+    record("addon", "timeline from markers (2 segments, 5 s)", f"{dt:.2f} s")
+    # A segment omg could not read is the add-on's error, before omg runs.
+    s.segments[1].text = "sits # down"
+    _, last, err, _ = generate(addon, expect_ok=False)
+    assert err and "segment 2" in err and last["result"] == {'CANCELLED'}, err
+
+
 # --------------------------------------------------------------------------- batch
 
 @pytest.fixture(scope="module")
