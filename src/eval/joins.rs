@@ -77,12 +77,7 @@ pub fn around(
     let a = at.saturating_sub(w);
     let b = (at + w + 1).min(clip.frames());
     let dt = 1.0 / clip.fps();
-    let span = Clip::new(
-        clip.fps(),
-        clip.joint_count(),
-        clip.root_translation()[a..b].to_vec(),
-        clip.rotations()[a * clip.joint_count()..b * clip.joint_count()].to_vec(),
-    )?;
+    let span = clip.frames_in(a..b);
     Ok(Transition {
         peak_jerk: j[a..b].iter().copied().fold(0.0, f64::max),
         area_under_jerk: j[a..b].iter().map(|v| (v - level).max(0.0) * dt).sum(),

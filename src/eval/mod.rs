@@ -4,12 +4,14 @@
 //! - [`evaluator`]: the contrastive text–motion evaluator (never shares weights with the model).
 //! - [`metrics`]: R-precision, FID, MM-Dist, Diversity, MModality, confidence intervals.
 //! - [`protocol`]: in- and out-of-distribution protocols and the systems compared.
+//! - [`composed`]: timelines of two captions, each segment scored as a prompt of its own.
 //! - [`sources`]: the motion the baselines and the human-source diagnostic draw on.
 //! - [`report`]: the Markdown and JSON reports.
 //! - [`prompts`]: the full model against retrieval prompt by prompt (`eval-prompts.md`).
 //! - [`run`]: whole evaluations and the semantic suite, start to end, as `omg eval` runs them.
 //! - [`semantics`]: the semantic suite, kinematic checks that the motion does what the prompt says.
 
+pub mod composed;
 pub mod evaluator;
 pub mod features;
 pub mod joins;

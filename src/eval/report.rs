@@ -52,6 +52,8 @@ pub struct Report {
     pub protocols: Vec<(String, Vec<Row>)>,
     /// Systems asked for but not evaluated, with the reason.
     pub missing: Vec<(String, String)>,
+    /// The composed-prompt protocol on the full model, when it ran.
+    pub composed: Option<super::composed::Summary>,
 }
 
 impl Report {
@@ -102,6 +104,7 @@ impl Report {
             let _ = writeln!(s);
         }
         self.claims(&mut s);
+        self.composed(&mut s);
         self.ablations(&mut s);
         if !self.missing.is_empty() {
             let _ = writeln!(s, "## Not evaluated\n");
@@ -159,6 +162,59 @@ impl Report {
             .iter()
             .find(|(name, _)| name == "out-of-distribution")
             .map(|(_, rows)| rows.as_slice())
+    }
+
+    /// The composed-prompt protocol ([`super::composed`]), if it ran.
+    fn composed(&self, s: &mut String) {
+        let Some(c) = &self.composed else {
+            return;
+        };
+        let verdict = match c.ratio >= super::composed::BAR {
+            true => "meets",
+            false => "misses",
+        };
+        let _ = writeln!(
+            s,
+            "## Composed prompts (timelines of two out-of-distribution captions)\n\n\
+             {} timelines `caption A # seconds; caption B # seconds`, each caption as long as its \
+             human test clip, generated as `omg generate` composes them (the full model); each \
+             segment cut out and scored against its own caption, beside the same captions \
+             generated alone at the same lengths and seeds. For example: `{}`.\n",
+            c.timelines,
+            c.examples.first().map_or("", String::as_str)
+        );
+        let _ = writeln!(s, "| segments | R@3 ↑ |\n|---|---:|");
+        let _ = writeln!(
+            s,
+            "| cut from the timelines | {:.3} ± {:.3} |\n| generated alone | {:.3} ± {:.3} |\n",
+            c.r3_composed.mean, c.r3_composed.ci, c.r3_alone.mean, c.r3_alone.ci
+        );
+        let _ = writeln!(
+            s,
+            "Ratio {:.3}: {verdict} the bar of {} × alone.\n",
+            c.ratio,
+            super::composed::BAR
+        );
+        let p = &c.real.p95;
+        let _ = writeln!(
+            s,
+            "Joins ({}, ±{} s windows at 20 fps): mean peak jerk {:.0} h/s³, area under jerk \
+             {:.1} h/s², skate {:.3} h/s; within the real dog captures' 95th percentile \
+             ({:.0}, {:.1}, {:.3} over {} windows): {} / {} / {} of {}.\n",
+            c.joins,
+            super::joins::WINDOW,
+            c.mean.peak_jerk,
+            c.mean.area_under_jerk,
+            c.mean.skate,
+            p.peak_jerk,
+            p.area_under_jerk,
+            p.skate,
+            c.real.windows,
+            c.within[0],
+            c.within[1],
+            c.within[2],
+            c.joins
+        );
     }
 
     /// The paper's Table 3 layout: the full model and its ablations (every retrained variant but

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
 use crate::io::atomic::write_atomic;
 
+use super::composed;
 use super::evaluator::Evaluator;
 use super::joins;
 use super::protocol::{self, Settings, System};
@@ -272,6 +273,23 @@ pub fn evaluate(
         }
         tables.push((p.name.clone(), rows));
     }
+    // Timelines of out-of-distribution captions, on the model as `omg generate` runs it.
+    let ood = protocols.iter().find(|p| p.name == "out-of-distribution");
+    let composed = match (plan.systems.contains(&SystemKind::Full), ood) {
+        (true, Some(p)) => {
+            let t = Instant::now();
+            let count = match plan.quick {
+                true => composed::QUICK_TIMELINES,
+                false => composed::TIMELINES,
+            };
+            let c = composed::build(p, count, &dog, &registry, embed)?;
+            let dog = (&dog, &dog_skeleton);
+            let summary = composed::evaluate(main, &c, p, plan.evaluator, dog, &settings)?;
+            progress("composed", "full", t.elapsed().as_secs_f64());
+            Some(summary)
+        }
+        _ => None,
+    };
     Ok(Report {
         omg_version: env!("CARGO_PKG_VERSION").into(),
         command: plan.command.clone(),
@@ -285,6 +303,7 @@ pub fn evaluate(
             .collect(),
         protocols: tables,
         missing,
+        composed,
     })
 }
 

@@ -176,6 +176,25 @@ impl Clip {
         out
     }
 
+    /// Frames `range` of the clip (clamped to its frames, at least one) as a clip of their own.
+    pub fn frames_in(&self, range: std::ops::Range<usize>) -> Clip {
+        let n = self.frames();
+        let a = range.start.min(n - 1);
+        let b = range.end.clamp(a + 1, n);
+        let j = self.joints;
+        Clip {
+            fps: self.fps,
+            joints: j,
+            root_translation: self.root_translation[a..b].to_vec(),
+            rotations: self.rotations[a * j..b * j].to_vec(),
+            animated_offsets: self
+                .animated_offsets
+                .iter()
+                .map(|t| t.as_ref().map(|t| t[a..b].to_vec()))
+                .collect(),
+        }
+    }
+
     /// Assembles a clip from parts already checked by a sibling module (resampling).
     pub(crate) fn from_parts(
         fps: f64,

@@ -1,7 +1,9 @@
 //! `omg eval --quick` on the real dataset with the committed evaluator: the report is written,
 //! real motion scores as real (FID near 0 and below retrieval's, R-precision well above chance),
 //! every number is in range, the paper's claims are checked in the Markdown, the prompt-by-prompt
-//! page adds up to the MM-Dist gap, and the same run gives the same numbers on 1 thread as on 2. Needs the real data and the text model.
+//! page adds up to the MM-Dist gap, the composed-prompt protocol reports its segments and
+//! joins, and the same run gives the same numbers on 1 thread as on 2. Needs the real data and
+//! the text model.
 
 use std::path::Path;
 
@@ -111,9 +113,23 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
         prompts.contains("| human human/"),
         "no sources listed\n{prompts}"
     );
+    // The composed-prompt protocol: segments cut from two-caption timelines score in range,
+    // and every join has its transition metrics.
+    let c = &a["composed"];
+    let r3 = |k: &str| c[k]["mean"].as_f64().unwrap();
+    for k in ["r3_composed", "r3_alone"] {
+        assert!((0.0..=1.0).contains(&r3(k)), "{c}");
+    }
+    assert!(r3("r3_alone") > 0.0, "{c}");
+    let joins = c["joins"].as_u64().unwrap();
+    assert_eq!(joins, 3 * c["timelines"].as_u64().unwrap(), "{c}");
+    assert!(c["mean"]["peak_jerk"].as_f64().unwrap() > 0.0, "{c}");
+    let md = std::fs::read_to_string(dir.path().join("a/eval.md")).unwrap();
+    assert!(md.contains("## Composed prompts"), "{md}");
     let b = eval(&data, &dir.path().join("b"), 1);
     assert_eq!(
         a["protocols"], b["protocols"],
         "same run, other numbers on 1 thread"
     );
+    assert_eq!(a["composed"], b["composed"], "composed: other numbers on 1 thread");
 }

@@ -278,17 +278,9 @@ fn walk_speed(
 }
 
 /// Frames `from..to` (fractions) of `clip` as a clip of their own.
-fn span(clip: &Clip, from: f64, to: f64) -> Result<Clip> {
-    let n = clip.frames();
-    let a = ((from * n as f64).round() as usize).min(n - 1);
-    let b = ((to * n as f64).round() as usize).clamp(a + 1, n);
-    let j = clip.joint_count();
-    Clip::new(
-        clip.fps(),
-        j,
-        clip.root_translation()[a..b].to_vec(),
-        clip.rotations()[a * j..b * j].to_vec(),
-    )
+fn span(clip: &Clip, from: f64, to: f64) -> Clip {
+    let n = clip.frames() as f64;
+    clip.frames_in((from * n).round() as usize..(to * n).round() as usize)
 }
 
 /// Runs the sequence `cases` with each of `seeds` on `ck`; `level` is the real captures' median
@@ -311,7 +303,7 @@ pub fn run(
             let walk = walk_speed(ck, &registry, (&sp, seed, SECONDS), runs, embed)?;
             let mut parts = Vec::new();
             for p in c.parts {
-                let m = measure(&g.skeleton, &span(&g.clip, p.from, p.to)?);
+                let m = measure(&g.skeleton, &span(&g.clip, p.from, p.to));
                 parts.push(judge(p.expect, &m, walk));
             }
             let steps = g
