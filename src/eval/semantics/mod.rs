@@ -185,6 +185,23 @@ pub(crate) fn generate_as_omg(
     generate::generate_texts(ck, &req, &texts, &embeddings)
 }
 
+/// The speed (m/s) of `species`' walk with `seed` over `seconds` (cleaned up when
+/// `clean_feet`), for [`Expect::Run`]'s check; `None` when `expect` is false.
+pub(crate) fn walk_speed(
+    ck: &Checkpoint,
+    registry: &[Species],
+    (species, seed, seconds, clean_feet): (&Species, u64, f64, bool),
+    expect: bool,
+    embed: &mut Embed,
+) -> Result<Option<f64>> {
+    if !expect {
+        return Ok(None);
+    }
+    let w = format!("a {} walks forward", species.name);
+    let g = generate_as_omg(ck, registry, (species, &w, seed), (seconds, clean_feet), embed)?;
+    Ok(Some(measure(&g.skeleton, &g.clip).speed))
+}
+
 /// Runs `cases` with each of `seeds` on `ck` (with `omg generate`'s foot-skate cleanup when
 /// `clean_feet`).
 pub fn run(
@@ -201,16 +218,13 @@ pub fn run(
             .map_err(|e| Error::Argument(format!("semantic case {:?}: {e}", c.prompt)))?;
         for &seed in seeds {
             let (m, source) = generated(ck, &registry, &sp, c.prompt, seed, clean_feet, embed)?;
-            let walk = if c.expect == Run {
-                let walk = format!("a {} walks forward", sp.name);
-                Some(
-                    generated(ck, &registry, &sp, &walk, seed, clean_feet, embed)?
-                        .0
-                        .speed,
-                )
-            } else {
-                None
-            };
+            let walk = walk_speed(
+                ck,
+                &registry,
+                (&sp, seed, SECONDS, clean_feet),
+                c.expect == Run,
+                embed,
+            )?;
             let (pass, detail) = judge(c.expect, &m, walk);
             out.push(Outcome {
                 case: *c,

@@ -19,7 +19,7 @@ use crate::motion::{fk, Clip, Skeleton};
 use crate::species::{self, Species};
 
 use super::checks::{judge, measure, Expect, Side};
-use super::{Case, Embed, FPS};
+use super::{walk_speed, Case, Embed, FPS};
 use crate::eval::joins::{self, Real, Transition};
 
 /// Clip length of a sequence case, seconds (more than a single case: several things happen).
@@ -260,23 +260,6 @@ fn generated(
     )
 }
 
-/// The speed (m/s) of `species`' walk with `seed` over `seconds`, for [`Expect::Run`]'s check
-/// (`None` when `expect` is not a run).
-fn walk_speed(
-    ck: &Checkpoint,
-    registry: &[Species],
-    (species, seed, seconds): (&Species, u64, f64),
-    expect: bool,
-    embed: &mut Embed,
-) -> Result<Option<f64>> {
-    if !expect {
-        return Ok(None);
-    }
-    let w = format!("a {} walks forward", species.name);
-    let g = generated(ck, registry, species, &w, seed, seconds, embed)?;
-    Ok(Some(measure(&g.skeleton, &g.clip).speed))
-}
-
 /// Frames `from..to` (fractions) of `clip` as a clip of their own.
 fn span(clip: &Clip, from: f64, to: f64) -> Clip {
     let n = clip.frames() as f64;
@@ -300,7 +283,7 @@ pub fn run(
         for &seed in seeds {
             let g = generated(ck, &registry, &sp, c.prompt, seed, SECONDS, embed)?;
             let runs = c.parts.iter().any(|p| p.expect == Run);
-            let walk = walk_speed(ck, &registry, (&sp, seed, SECONDS), runs, embed)?;
+            let walk = walk_speed(ck, &registry, (&sp, seed, SECONDS, true), runs, embed)?;
             let mut parts = Vec::new();
             for p in c.parts {
                 let m = measure(&g.skeleton, &span(&g.clip, p.from, p.to));
@@ -368,7 +351,7 @@ pub fn variety(ck: &Checkpoint, cases: &[Case], embed: &mut Embed) -> Result<Vec
         for seed in 0..VARIETY_SEEDS {
             let g = generated(ck, &registry, &sp, c.prompt, seed, super::SECONDS, embed)?;
             let runs = c.expect == Run;
-            let walk = walk_speed(ck, &registry, (&sp, seed, super::SECONDS), runs, embed)?;
+            let walk = walk_speed(ck, &registry, (&sp, seed, super::SECONDS, true), runs, embed)?;
             passing += usize::from(judge(c.expect, &measure(&g.skeleton, &g.clip), walk).0);
             takes.push(relative(&g.skeleton, &g.clip));
         }
