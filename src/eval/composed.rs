@@ -232,12 +232,7 @@ pub fn evaluate(
     let (r3_composed, r3_alone) = (stat(&r3c), stat(&r3a));
     let n = all_joins.len().max(1) as f64;
     let mean = |f: fn(&Transition) -> f64| all_joins.iter().map(f).sum::<f64>() / n;
-    let within = (0..3).map(|k| {
-        all_joins
-            .iter()
-            .filter(|t| t.within(&real)[k])
-            .count()
-    });
+    let within = (0..3).map(|k| all_joins.iter().filter(|t| t.within(&real)[k]).count());
     let within: Vec<usize> = within.collect();
     Ok(Summary {
         timelines: composed.timelines.len(),

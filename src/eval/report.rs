@@ -355,6 +355,7 @@ mod tests {
             items: vec![("out-of-distribution".into(), 5)],
             protocols: vec![("out-of-distribution".into(), rows)],
             missing: vec![],
+            composed: None,
         }
     }
 

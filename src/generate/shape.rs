@@ -1,12 +1,14 @@
 //! A segment's path bent to the shape its text names ([`crate::text::shape`]): "runs in a
 //! circle" runs the motion the gait picked with its heading turned steadily through full
-//! turns, so the path closes on itself.
+//! turns, so the path closes on itself; "turns right" turns the body by the turn's angle.
 //!
 //! The body's heading gets an added yaw `a = ψ(u) − (H(t) − H(0))`, where ψ is the shape's
 //! heading profile, u the share of the segment's path travelled so far (of its time, for a
 //! motion that stays on the spot) and H the source's own heading smoothed over
 //! [`SMOOTH_SECONDS`]: the source's sway stays, its turns (a trot window that drifts left, then
-//! back) are replaced by the shape's. Each frame's horizontal step is
+//! back) are replaced by the shape's. A body turn ("turns right": 90°) keeps the source's turn
+//! where the capture makes it and spreads what it lacks of the angle over the segment:
+//! `a = ψ(u) − D·u`, D the source's net turn. Each frame's horizontal step is
 //! turned by the same yaw, so the animal travels the way it faces at the source's speed, and
 //! since the heading turns by distance, not time, a circle closes even when the speed varies.
 //! Feet are planted afterwards by the finishing stages.
@@ -50,6 +52,7 @@ pub fn heading(shape: Shape, t: f64, seconds: f64, left: bool) -> f64 {
             let turns = (seconds / ZIGZAG_PERIOD).round().max(1.0);
             sign(None) * ZIGZAG_SWING * (TAU * turns * t).sin()
         }
+        Shape::Turn { degrees, side } => sign(side) * (degrees as f64).to_radians() * t,
     }
 }
 
@@ -149,6 +152,27 @@ mod tests {
             // Speed is kept frame to frame.
             let step = (r[10] - r[9]).length();
             assert!((step - 1.0 / 30.0).abs() < 1e-6, "step {step}");
+        }
+    }
+
+    #[test]
+    fn a_turn_ends_at_its_angle_whatever_the_source_turned() {
+        let (skeleton, clip) = straight(4.0);
+        let quarter = |side| Shape::Turn {
+            degrees: 90,
+            side: Some(side),
+        };
+        // From a straight walk, and from one already turning a full turn the other way.
+        let back = Shape::Circle {
+            laps: 1,
+            side: Some(Side::Left),
+        };
+        let turning = bend(&skeleton, &clip, back, false).unwrap();
+        for source in [&clip, &turning] {
+            let bent = bend(&skeleton, source, quarter(Side::Right), true).unwrap();
+            let t = track(&skeleton, &bent).unwrap();
+            let turn = (t[t.len() - 1][2] - t[0][2]) as f64;
+            assert!((turn + PI / 2.0).abs() < 0.05, "turn {turn}");
         }
     }
 

@@ -131,5 +131,8 @@ fn quick_evaluation_scores_real_motion_as_real_and_repeats_exactly() {
         a["protocols"], b["protocols"],
         "same run, other numbers on 1 thread"
     );
-    assert_eq!(a["composed"], b["composed"], "composed: other numbers on 1 thread");
+    assert_eq!(
+        a["composed"], b["composed"],
+        "composed: other numbers on 1 thread"
+    );
 }

@@ -198,7 +198,13 @@ pub(crate) fn walk_speed(
         return Ok(None);
     }
     let w = format!("a {} walks forward", species.name);
-    let g = generate_as_omg(ck, registry, (species, &w, seed), (seconds, clean_feet), embed)?;
+    let g = generate_as_omg(
+        ck,
+        registry,
+        (species, &w, seed),
+        (seconds, clean_feet),
+        embed,
+    )?;
     Ok(Some(measure(&g.skeleton, &g.clip).speed))
 }
 

@@ -351,7 +351,13 @@ pub fn variety(ck: &Checkpoint, cases: &[Case], embed: &mut Embed) -> Result<Vec
         for seed in 0..VARIETY_SEEDS {
             let g = generated(ck, &registry, &sp, c.prompt, seed, super::SECONDS, embed)?;
             let runs = c.expect == Run;
-            let walk = walk_speed(ck, &registry, (&sp, seed, super::SECONDS, true), runs, embed)?;
+            let walk = walk_speed(
+                ck,
+                &registry,
+                (&sp, seed, super::SECONDS, true),
+                runs,
+                embed,
+            )?;
             passing += usize::from(judge(c.expect, &measure(&g.skeleton, &g.clip), walk).0);
             takes.push(relative(&g.skeleton, &g.clip));
         }
