@@ -10,13 +10,12 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::data::canonical;
-use crate::error::{ce, Error, Result};
+use crate::error::{ce, Result};
 use crate::generate::checkpoint::Checkpoint;
 use crate::generate::{self, Embeddings, Motion, Request, Texts};
 use crate::motion::Skeleton;
 use crate::rng::Rng;
 use crate::species::Species;
-use crate::text::sequence;
 
 use super::evaluator::Evaluator;
 use super::features::{motion_features, DIM};
@@ -104,12 +103,6 @@ pub fn build(
         }
         let prompt = format!("{ta} # {:.2}; {tb} # {:.2}", seconds(a), seconds(b));
         let texts = generate::texts(&prompt, dog, registry);
-        if texts.segments.len() != 2 {
-            return Err(Error::Argument(format!(
-                "composed protocol: {prompt:?} reads as {} segments, not 2",
-                texts.segments.len()
-            )));
-        }
         timelines.push(Timeline {
             prompt,
             items: [a, b],
@@ -169,9 +162,9 @@ pub fn evaluate(
         let secs = pair.map(|i| i.frames as f64 / fps);
         let req = request(&t.prompt, secs[0] + secs[1], seed);
         let g = generate::generate_texts(ck, &req, &t.texts, &composed.embeddings)?;
-        let spans = sequence::read(&t.prompt, &[])
-            .and_then(|tl| tl.layout(req.seconds))
-            .map_err(Error::Argument)?;
+        // Each caption's own time (a caption that is a sequence is read as several segments
+        // sharing it).
+        let spans = [(0.0, secs[0]), (secs[0], secs[0] + secs[1])];
         let cut = |k: usize| {
             let (a, b) = spans[k];
             g.clip

@@ -62,7 +62,7 @@ use retrieval::Query;
 /// Revision of what generation does, part of every batch task's resume key: raise it with any
 /// change that alters generated motion, so that `omg batch` regenerates what it wrote before
 /// instead of keeping it (the crate version stays 0.1.0 across such changes).
-pub const REVISION: u32 = 4;
+pub const REVISION: u32 = 5;
 
 /// Shortest allowed clip, seconds.
 pub const MIN_SECONDS: f64 = 0.1;

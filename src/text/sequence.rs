@@ -12,7 +12,7 @@
 //! - **Timelines.** Segments separated by `;`, each `text # start # end` (seconds, the STMC
 //!   form) or `text # seconds` (a duration): `a dog walks # 0 # 3; sits down # 3 # 6`. Times are
 //!   checked: numbers, increasing, no overlap (simultaneous tracks are not supported yet) and no
-//!   gap.
+//!   gap. A segment whose text is itself a sequence is read as one, its parts sharing its time.
 //!
 //! Segments of a sentence share the clip equally, a repeated one counting once per repeat.
 //! What each segment means for the body (a change of posture, a state held) is
@@ -217,7 +217,36 @@ fn explicit(text: &str) -> Result<Vec<Segment>, String> {
     if out.is_empty() {
         return Err("the timeline has no segments".into());
     }
-    Ok(out)
+    // A segment that is itself a sequence ("walks, then sits down # 0 # 4") is read as one,
+    // its parts sharing its time equally.
+    Ok(out.into_iter().flat_map(nested).collect())
+}
+
+/// `segment` read as a sentence: its parts, each an equal share of its time.
+fn nested(segment: Segment) -> Vec<Segment> {
+    let parts = sentence(&segment.text);
+    let n = parts.len() as f64;
+    if parts.len() < 2 {
+        return vec![segment];
+    }
+    parts
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| Segment {
+            text: p.text,
+            timing: match segment.timing {
+                Timing::Span { start, end } => {
+                    let at = |k: f64| start + (end - start) * k / n;
+                    Timing::Span {
+                        start: at(i as f64),
+                        end: at(i as f64 + 1.0),
+                    }
+                }
+                Timing::Lasts(d) => Timing::Lasts(d / n),
+                Timing::Share(w) => Timing::Share(w / n),
+            },
+        })
+        .collect()
 }
 
 /// Words that join two clauses in time order ("A then B").
@@ -506,6 +535,21 @@ mod tests {
                 "a dog walks forward"
             ]
         );
+    }
+
+    #[test]
+    fn a_timeline_segment_that_is_a_sequence_shares_its_time() {
+        let registry = crate::species::builtin().unwrap();
+        let t = read(
+            "a dog walks, then sits down # 0 # 4; runs # 4 # 8",
+            &registry,
+        )
+        .unwrap();
+        let texts: Vec<&str> = t.segments.iter().map(|s| s.text.as_str()).collect();
+        assert_eq!(texts, ["a dog walks", "a dog sits down", "a dog runs"]);
+        assert_eq!(t.layout(8.0).unwrap(), [(0.0, 2.0), (2.0, 4.0), (4.0, 8.0)]);
+        let d = read("a dog jumps twice # 3; lies down # 2", &registry).unwrap();
+        assert_eq!(d.layout(5.0).unwrap(), [(0.0, 1.5), (1.5, 3.0), (3.0, 5.0)]);
     }
 
     #[test]
