@@ -163,30 +163,20 @@ pub fn evaluate(
         let req = request(&t.prompt, secs[0] + secs[1], seed);
         let g = generate::generate_texts(ck, &req, &t.texts, &composed.embeddings)?;
         // Each caption's own time (a caption that is a sequence is read as several segments
-        // sharing it).
-        let spans = [(0.0, secs[0]), (secs[0], secs[0] + secs[1])];
-        let cut = |k: usize| {
-            let (a, b) = spans[k];
-            g.clip
-                .frames_in((a * fps).round() as usize..(b * fps).round() as usize)
-        };
-        let composed_features = [
-            motion_features(dog.1, &cut(0))?,
-            motion_features(dog.1, &cut(1))?,
-        ];
-        let at = (spans[0].1 * fps).round() as usize;
+        // sharing it): the first caption's frames, then the rest.
+        let at = (secs[0] * fps).round() as usize;
+        let first = motion_features(dog.1, &g.clip.frames_in(0..at))?;
+        let second = motion_features(dog.1, &g.clip.frames_in(at..g.clip.frames()))?;
         let j = joins::jerk(dog.1, &g.clip);
         let join = joins::around(dog.1, &g.clip, &j, at, real.median_jerk)?;
-        let mut alone = Vec::with_capacity(2);
-        for (k, texts) in t.alone.iter().enumerate() {
+        let [a0, a1] = [0, 1].map(|k| -> Result<Vec<[f32; DIM]>> {
             let req = request(&pair[k].text, secs[k], seed);
-            let g = generate::generate_texts(ck, &req, texts, &composed.embeddings)?;
-            alone.push(motion_features(dog.1, &g.clip)?);
-        }
-        let [a0, a1]: [Vec<[f32; DIM]>; 2] = alone.try_into().expect("two segments");
+            let g = generate::generate_texts(ck, &req, &t.alone[k], &composed.embeddings)?;
+            motion_features(dog.1, &g.clip)
+        });
         Ok(Sampled {
-            composed: composed_features,
-            alone: [a0, a1],
+            composed: [first, second],
+            alone: [a0?, a1?],
             join,
         })
     };
@@ -225,15 +215,14 @@ pub fn evaluate(
     let (r3_composed, r3_alone) = (stat(&r3c), stat(&r3a));
     let n = all_joins.len().max(1) as f64;
     let mean = |f: fn(&Transition) -> f64| all_joins.iter().map(f).sum::<f64>() / n;
-    let within = (0..3).map(|k| all_joins.iter().filter(|t| t.within(&real)[k]).count());
-    let within: Vec<usize> = within.collect();
+    let within = [0, 1, 2].map(|k| all_joins.iter().filter(|t| t.within(&real)[k]).count());
     Ok(Summary {
         timelines: composed.timelines.len(),
         ratio: r3_composed.mean / r3_alone.mean.max(1e-9),
         r3_composed,
         r3_alone,
         joins: all_joins.len(),
-        within: [within[0], within[1], within[2]],
+        within,
         mean: Transition {
             peak_jerk: mean(|t| t.peak_jerk),
             area_under_jerk: mean(|t| t.area_under_jerk),

@@ -313,7 +313,7 @@ fn segment(
     let shaped = text_shape::shape(&req.prompt);
     let cue_text = shaped
         .as_ref()
-        .map_or(req.prompt.clone(), |(_, rest)| rest.clone());
+        .map_or(req.prompt.as_str(), |(_, rest)| rest);
     let text = Tensor::from_vec(animal_text.to_vec(), (1, animal_text.len()), dev).map_err(ce)?;
     let text_only = |reason: String| -> Result<Sourced> {
         let z = latent::rollout(ck, &text, want.div_ceil(POOL), req.seed)?;
@@ -327,7 +327,7 @@ fn segment(
     let sourced = match &req.motion {
         Motion::TextOnly => text_only("text-only requested".into())?,
         Motion::Library => {
-            let query = Query::new(human_text, &cue_text);
+            let query = Query::new(human_text, cue_text);
             match libraries(ck, &query, want, req.seed) {
                 Ok((which, c)) => from_library(ck, &text, which, c, want)?,
                 Err(best) => text_only(match best {

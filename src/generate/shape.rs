@@ -6,9 +6,9 @@
 //! heading profile, u the share of the segment's path travelled so far (of its time, for a
 //! motion that stays on the spot) and H the source's own heading smoothed over
 //! [`SMOOTH_SECONDS`]: the source's sway stays, its turns (a trot window that drifts left, then
-//! back) are replaced by the shape's. A body turn ("turns right": 90°) keeps the source's turn
-//! where the capture makes it and spreads what it lacks of the angle over the segment:
-//! `a = ψ(u) − D·u`, D the source's net turn. Each frame's horizontal step is
+//! back) are replaced by the shape's. A body turn ("turns right": 90°) is a profile like the
+//! others, ψ rising evenly to the turn's angle, so the segment ends turned by just that angle
+//! whatever the capture turned. Each frame's horizontal step is
 //! turned by the same yaw, so the animal travels the way it faces at the source's speed, and
 //! since the heading turns by distance, not time, a circle closes even when the speed varies.
 //! Feet are planted afterwards by the finishing stages.
@@ -38,8 +38,7 @@ pub const ZIGZAG_SWING: f64 = PI / 4.0;
 pub const ZIGZAG_PERIOD: f64 = 2.5;
 
 /// The heading profile ψ(t) of `shape` at `t` (0 to 1 over a segment of `seconds`), radians,
-/// left positive;
-/// `left` says which way a shape with no side of its own turns.
+/// left positive; `left` says which way a shape with no side of its own turns.
 pub fn heading(shape: Shape, t: f64, seconds: f64, left: bool) -> f64 {
     let sign = |side: Option<Side>| match side.map_or(left, |s| s != Side::Right) {
         true => 1.0,

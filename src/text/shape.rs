@@ -1,7 +1,8 @@
 //! The shape of a path a segment names: "runs in a circle", "trots in circles", "walks in a
-//! figure eight", "zigzags across the field". Generation bends the segment's path to it
-//! ([`crate::generate::shape`]); the words are taken out of the text whose cues rank the
-//! motion, so the gait ("runs") picks it and the shape only bends its path.
+//! figure eight", "trots in a zigzag", or a body turn ("turns right"). Generation bends the
+//! segment's path to it ([`crate::generate::shape`]); a path shape's words are taken out of
+//! the text whose cues rank the motion, so the gait ("runs") picks it and the shape only bends
+//! its path.
 
 use super::cues::Side;
 use super::words::{find_words, squeeze};
@@ -132,12 +133,7 @@ fn turn(lower: &str) -> Option<Shape> {
 /// (a body turn keeps its words: they pick a turning motion).
 pub fn shape(text: &str) -> Option<(Shape, String)> {
     let lower = text.to_lowercase();
-    let path = path_shape(text, &lower);
-    match (path, turn(&lower)) {
-        (Some(p), _) => Some(p),
-        (None, Some(t)) => Some((t, text.to_string())),
-        (None, None) => None,
-    }
+    path_shape(text, &lower).or_else(|| turn(&lower).map(|t| (t, text.to_string())))
 }
 
 /// The path shape `text` (lower-cased: `lower`) names, and `text` without its words.
@@ -146,7 +142,7 @@ fn path_shape(text: &str, lower: &str) -> Option<(Shape, String)> {
         .iter()
         .find_map(|&(words, shape)| find_words(lower, words).map(|at| (at, words.len(), shape)))?;
     let mut end = at + len;
-    // "zigzags" as a verb: the gait is the rest of the sentence's ("a dog zigzags" walks).
+    // A side right after the shape's words belongs to it (and goes with them).
     let side = SIDES.iter().find_map(|&(words, side)| {
         let rest = lower[end..].trim_start();
         rest.starts_with(words).then(|| {

@@ -14,12 +14,11 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::generate::checkpoint::Checkpoint;
-use crate::generate::Generated;
 use crate::motion::{fk, Clip, Skeleton};
-use crate::species::{self, Species};
+use crate::species;
 
 use super::checks::{judge, measure, Expect, Side};
-use super::{walk_speed, Case, Embed, FPS};
+use super::{generate_as_omg, walk_speed, Case, Embed, FPS};
 use crate::eval::joins::{self, Real, Transition};
 
 /// Clip length of a sequence case, seconds (more than a single case: several things happen).
@@ -241,25 +240,6 @@ pub struct Variety {
     pub passing: usize,
 }
 
-/// `prompt` on `species` generated with `seed` over `seconds` as `omg generate` does.
-fn generated(
-    ck: &Checkpoint,
-    registry: &[Species],
-    species: &Species,
-    prompt: &str,
-    seed: u64,
-    seconds: f64,
-    embed: &mut Embed,
-) -> Result<Generated> {
-    super::generate_as_omg(
-        ck,
-        registry,
-        (species, prompt, seed),
-        (seconds, true),
-        embed,
-    )
-}
-
 /// Frames `from..to` (fractions) of `clip` as a clip of their own.
 fn span(clip: &Clip, from: f64, to: f64) -> Clip {
     let n = clip.frames() as f64;
@@ -281,7 +261,7 @@ pub fn run(
         let sp = species::lookup(c.species, &registry)
             .map_err(|e| Error::Argument(format!("sequence case {:?}: {e}", c.prompt)))?;
         for &seed in seeds {
-            let g = generated(ck, &registry, &sp, c.prompt, seed, SECONDS, embed)?;
+            let g = generate_as_omg(ck, &registry, (&sp, c.prompt, seed), (SECONDS, true), embed)?;
             let runs = c.parts.iter().any(|p| p.expect == Run);
             let walk = walk_speed(ck, &registry, (&sp, seed, SECONDS, true), runs, embed)?;
             let mut parts = Vec::new();
@@ -349,7 +329,13 @@ pub fn variety(ck: &Checkpoint, cases: &[Case], embed: &mut Embed) -> Result<Vec
         let mut takes = Vec::new();
         let mut passing = 0;
         for seed in 0..VARIETY_SEEDS {
-            let g = generated(ck, &registry, &sp, c.prompt, seed, super::SECONDS, embed)?;
+            let g = generate_as_omg(
+                ck,
+                &registry,
+                (&sp, c.prompt, seed),
+                (super::SECONDS, true),
+                embed,
+            )?;
             let runs = c.expect == Run;
             let walk = walk_speed(
                 ck,
